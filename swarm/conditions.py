@@ -1,0 +1,210 @@
+"""The theorems' conditions on gains, graphs and actuator bounds, checked at the edge.
+
+Each check yields Violations naming the condition (an id usable in a scenario's
+``allow_violations``) and the numbers. ``enforce`` raises unless every violation is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarm.exceptions import ConditionError
+from swarm.geometry import FloatArray
+from swarm.graph import complete_graph, is_connected
+from swarm.reference import desired_states
+from swarm.scenario import FormationGains, RangeGraph, Scenario
+from swarm.stability import StabilityLimit, formation_stability_limit
+
+#: Condition ids, with what each means.
+CONDITIONS: dict[str, str] = {
+    "positive-gains": "c_i^theta > 0, C_i^e > 0 (tracking laws), C_ij^sigma > 0 on every edge",
+    "symmetric-gains": "C_ij^sigma = C_ji^sigma on every edge (Theorems 4.2.1, 4.2.4, 4.2.8)",
+    "angular-sync-gains": "c_ij^theta > 0, and c_i^theta > sum_j (c_ij^theta + c_ji^theta)/2 if asymmetric (Cor. 4.2.3)",
+    "connected-graph": "the communication graph is connected (Theorem 4.2.7, leader-follower)",
+    "feedforward-speed": "v_i^d bounded away from zero (all Chapter 4 theorems)",
+    "4.48": "v_bar >= v* + alpha_bar (resp. (4.63))",
+    "4.49": "omega_bar >= omega* + beta_bar + 2 v* (sum of square roots of gains), as printed (resp. (4.64))",
+    "tight-4.49": "omega_bar >= omega* + beta_bar + v* (sqrt(max c^e) + sqrt(sum_j max c_ij^sigma)) / 2 (swarm's bound)",
+    "sampled-stability": "dt < 2 / lambda_max of the zero-order-hold loop (NOTES §1)",
+}
+
+#: Below this |v_i^d| (m/s) the feedforward speed counts as not bounded away from zero.
+MIN_FEEDFORWARD_SPEED = 1e-3
+
+
+@dataclass(frozen=True)
+class Violation:
+    condition: str
+    message: str
+
+
+@dataclass(frozen=True)
+class SaturationBounds:
+    """Per-robot sup |v^d|, sup |omega^d| and the right-hand sides of (4.48), (4.49) and the tight bound."""
+
+    v_star: FloatArray
+    omega_star: FloatArray
+    v_needed: FloatArray  # v* + alpha_bar
+    omega_needed_printed: FloatArray
+    omega_needed_tight: FloatArray
+
+
+def feedforward_extremes(s: Scenario, samples_per_second: float = 200.0) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(sup |v_i^d|, sup |omega_i^d|, inf |v_i^d|) over the run, sampled densely on the analytic reference."""
+    n = max(2, int(math.ceil(s.duration_s * samples_per_second)) + 1)
+    t = np.linspace(0.0, s.duration_s, n)
+    d = desired_states(s.reference.trajectory, s.reference.shape, t, s.reference.heading)
+    return np.max(np.abs(d.v), axis=0), np.max(np.abs(d.omega), axis=0), np.min(np.abs(d.v), axis=0)
+
+
+def worst_case_pairs(s: Scenario, g: FormationGains) -> FloatArray:
+    """Pair gains on the edges that can exist: the fixed graph, or every pair for a range graph."""
+    if g.adjacency is None:
+        return g.pair_sigma * complete_graph(s.size)[..., None]
+    return g.pair_sigma
+
+
+def saturation_bounds(s: Scenario) -> SaturationBounds:
+    """Right-hand sides of (4.48)/(4.63), (4.49)/(4.64) and swarm's tighter bound, per robot.
+
+    The tighter bound: |[xi, chi]| <= |C^e e|/(1 + e^T C^e e) + |sum_j C sigma_j|/(1 + sum_j sigma_j^T C sigma_j).
+    With z = C^(1/2) e, |C e| <= sqrt(max c^e) |z| and |z|/(1 + |z|^2) <= 1/2; by Cauchy-Schwarz the
+    coupling term is <= sqrt(sum_j max c_ij^sigma) / 2 (for the per-edge normaliser, each edge alone:
+    sum_j sqrt(max c_ij^sigma) / 2). And |((cos x - 1)/x, sin x / x)| = |sin(x/2)/(x/2)| <= 1. So
+    |omega| <= omega* + beta_bar + v* (sqrt(max c^e) + sqrt(sum_j max c_ij^sigma)) / 2.
+    """
+    law = s.law
+    assert law.alpha is not None and law.beta is not None
+    g = s.formation_gains()
+    pairs = worst_case_pairs(s, g)
+    v_star, w_star, _ = feedforward_extremes(s)
+    c_e = g.c_e if law.tracks else np.zeros_like(g.c_e)
+    printed_sum = np.sqrt(c_e).sum(axis=1) + np.sqrt(pairs).sum(axis=(1, 2))
+    pair_max = pairs.max(axis=2)  # max(c^x, c^y) per pair
+    if law.normaliser == "thesis":
+        coupling = np.sqrt(pair_max.sum(axis=1))
+    else:
+        coupling = np.sqrt(pair_max).sum(axis=1)
+    tight_sum = 0.5 * (np.sqrt(c_e.max(axis=1)) + coupling)
+    a_bar, b_bar = law.alpha.bound, law.beta.bound
+    return SaturationBounds(
+        v_star=v_star,
+        omega_star=w_star,
+        v_needed=v_star + a_bar,
+        omega_needed_printed=w_star + b_bar + 2.0 * v_star * printed_sum,
+        omega_needed_tight=w_star + b_bar + v_star * tight_sum,
+    )
+
+
+def stability_limit(s: Scenario) -> StabilityLimit:
+    """The formation's sampled-data limit; a range graph is taken at its densest (all pairs)."""
+    g = s.formation_gains()
+    law = s.law
+    return formation_stability_limit(
+        g.c_e,
+        worst_case_pairs(s, g),
+        law.heading_slope(g.c_theta),
+        g.pair_theta if g.adjacency is not None else g.pair_theta * complete_graph(s.size),
+        position_slope=law.position_slope,
+        heading_sync=law.name == "angular-synchronisation",
+    )
+
+
+def check(s: Scenario) -> list[Violation]:
+    """Every condition the scenario's law needs, with the numbers where one fails."""
+    out: list[Violation] = []
+    g = s.formation_gains()
+    law = s.law
+    edges = complete_graph(s.size) if g.adjacency is None else g.adjacency
+
+    def ids(mask: FloatArray) -> str:
+        return ", ".join(str(int(i) + 1) for i in np.flatnonzero(mask))
+
+    if not law.saturated and np.any(g.c_theta <= 0):
+        out.append(Violation("positive-gains", f"c_theta must be > 0; robots {ids(g.c_theta <= 0)} have {g.c_theta}"))
+    if law.tracks:
+        need = np.ones(s.size, dtype=bool)
+        if law.name == "leader-follower" and s.gains.leader is not None:
+            need[:] = False
+            need[s.gains.leader - 1] = True
+        bad = need & np.any(g.c_e <= 0, axis=1)
+        if bad.any():
+            out.append(Violation("positive-gains", f"c_e = (c^xe, c^ye) must be > 0; robots {ids(bad)} have "
+                                 f"{g.c_e[bad].tolist()}"))
+    if s.graph.kind != "range":
+        on_edge = g.pair_sigma[edges]
+        if on_edge.size and np.any(on_edge <= 0):
+            out.append(Violation("positive-gains", "c_sigma must be > 0 on every edge; "
+                                 f"edges with a zero or negative gain: {_bad_edges(g.pair_sigma, edges)}"))
+    asym = edges & np.any(g.pair_sigma != np.transpose(g.pair_sigma, (1, 0, 2)), axis=2)
+    if asym.any():
+        i, j = np.argwhere(np.triu(asym))[0]
+        out.append(Violation("symmetric-gains", f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
+                             f"{g.pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {g.pair_sigma[j, i].tolist()}"))
+    if law.name == "angular-synchronisation":
+        pt = g.pair_theta
+        if np.any(pt[edges] <= 0):
+            out.append(Violation("angular-sync-gains", "c_theta_pair must be > 0 on every edge for (4.27)"))
+        if np.any(pt[edges] != pt.T[edges]):
+            need_theta = 0.5 * (pt + pt.T).sum(axis=1)
+            bad = g.c_theta <= need_theta
+            if bad.any():
+                out.append(Violation("angular-sync-gains", f"asymmetric c_ij^theta needs c_i^theta > {need_theta[bad]}"
+                                     f" for robots {ids(bad)}"))
+    if law.name == "leader-follower" and not isinstance(s.graph, RangeGraph) and g.adjacency is not None \
+            and not is_connected(g.adjacency):
+        out.append(Violation("connected-graph", "leader-follower (Theorem 4.2.7) needs a connected graph"))
+    _, _, v_min = feedforward_extremes(s)
+    slow = v_min < MIN_FEEDFORWARD_SPEED
+    if slow.any():
+        out.append(Violation("feedforward-speed", f"|v_i^d| drops to {v_min[slow].min():.2e} m/s (< "
+                             f"{MIN_FEEDFORWARD_SPEED}) for robots {ids(slow)}: the theorems need it bounded away from 0"))
+    if law.saturated:
+        out.extend(_saturation_violations(s))
+    lim = stability_limit(s)
+    if s.dt_s >= lim.dt_max_s:
+        out.append(Violation("sampled-stability", f"dt = {s.dt_s * 1e3:.3g} ms is not below the sampled-data limit "
+                             f"{lim.dt_max_s * 1e3:.3g} ms (2/lambda_max, lambda_max = {lim.lambda_max:.4g} on the "
+                             f"{lim.channel} channel): use a smaller --dt, smaller gains, or the saturated law"))
+    return out
+
+
+def _bad_edges(pair_sigma: FloatArray, edges: FloatArray) -> str:
+    bad = edges & np.any(pair_sigma <= 0, axis=2)
+    return ", ".join(f"{i + 1}-{j + 1}" for i, j in np.argwhere(np.triu(bad)))
+
+
+def _saturation_violations(s: Scenario) -> list[Violation]:
+    b = saturation_bounds(s)
+    lim = s.limits.actuator_limits()
+    pure = not s.law.tracks
+    names = ("4.63", "4.64") if pure else ("4.48", "4.49")
+    out = []
+    checks = (
+        ("4.48", names[0], lim.v_max_m_s, b.v_needed, "v_bar"),
+        ("4.49", names[1], lim.omega_max_rad_s, b.omega_needed_printed, "omega_bar"),
+        ("tight-4.49", "swarm's tighter bound", lim.omega_max_rad_s, b.omega_needed_tight, "omega_bar"),
+    )
+    for cid, label, bound, needed, what in checks:
+        if math.isfinite(bound) and np.any(needed > bound):
+            worst = int(np.argmax(needed))
+            out.append(Violation(cid, f"({label}) fails: {what} = {bound:g} but robot {worst + 1} needs "
+                                 f"{needed[worst]:.4g}"))
+    return out
+
+
+def enforce(s: Scenario, extra_allowed: tuple[str, ...] = ()) -> list[Violation]:
+    """Raise ConditionError for violations the scenario does not allow; return the allowed ones."""
+    found = check(s)
+    allowed = set(s.allow_violations) | set(extra_allowed)
+    refused = [v for v in found if v.condition not in allowed and "all" not in allowed]
+    if refused:
+        lines = [f"scenario {s.name!r} breaks a condition of its law ({s.law.name}):"]
+        lines += [f"  [{v.condition}] {v.message}" for v in refused]
+        ids = " ".join(sorted({v.condition for v in refused}))
+        lines.append(f"  to run it anyway: --allow {ids} (or allow_violations in the scenario)")
+        raise ConditionError("\n".join(lines))
+    return found

@@ -1,0 +1,104 @@
+"""Communication graphs: fixed ones, range (disc) graphs with hysteresis, and their algebra.
+
+An adjacency is an (N, N) bool array, symmetric with a false diagonal: an edge counts for
+both ends or for neither (the theorems need C_ij = C_ji on mutual edges).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from swarm.geometry import FloatArray
+
+BoolArray = NDArray[np.bool_]
+
+
+def empty_graph(n: int) -> BoolArray:
+    return np.zeros((n, n), dtype=bool)
+
+
+def complete_graph(n: int) -> BoolArray:
+    return ~np.eye(n, dtype=bool)
+
+
+def chain_graph(n: int) -> BoolArray:
+    """1 - 2 - ... - N (robot ids are 1-based; indices here are 0-based)."""
+    return edge_graph(n, [(i, i + 1) for i in range(n - 1)])
+
+
+def ring_graph(n: int) -> BoolArray:
+    adj = chain_graph(n)
+    if n > 2:
+        adj[0, n - 1] = adj[n - 1, 0] = True
+    return adj
+
+
+def edge_graph(n: int, edges: Iterable[tuple[int, int]]) -> BoolArray:
+    """Undirected graph from 0-based index pairs."""
+    adj = empty_graph(n)
+    for i, j in edges:
+        if i == j:
+            raise ValueError(f"edge ({i + 1}, {j + 1}) is a self-loop; a robot is not its own neighbour")
+        adj[i, j] = adj[j, i] = True
+    return adj
+
+
+def distances(positions: ArrayLike) -> FloatArray:
+    """Pairwise distances (N, N) of positions (N, 2)."""
+    p = np.asarray(positions, dtype=float)
+    return np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+
+
+def range_graph(
+    positions: ArrayLike, radius_m: float, hysteresis_m: float = 0.0, previous: BoolArray | None = None
+) -> BoolArray:
+    """Disc graph with hysteresis: an edge appears below radius_m and goes above radius_m + hysteresis_m.
+
+    Both ends decide from the same pair distance, so the result is symmetric by construction.
+    """
+    d = distances(positions)
+    near = d < radius_m
+    if previous is not None and hysteresis_m > 0:
+        near |= previous & (d <= radius_m + hysteresis_m)
+    np.fill_diagonal(near, False)
+    return near
+
+
+def connected_components(adj: BoolArray) -> list[list[int]]:
+    """Connected components as sorted lists of 0-based indices."""
+    n = adj.shape[0]
+    seen = np.zeros(n, dtype=bool)
+    components: list[list[int]] = []
+    for start in range(n):
+        if seen[start]:
+            continue
+        stack, comp = [start], []
+        seen[start] = True
+        while stack:
+            k = stack.pop()
+            comp.append(k)
+            for nb in np.flatnonzero(adj[k] & ~seen):
+                seen[nb] = True
+                stack.append(int(nb))
+        components.append(sorted(comp))
+    return components
+
+
+def is_connected(adj: BoolArray) -> bool:
+    return len(connected_components(adj)) == 1
+
+
+def laplacian(weights: ArrayLike) -> FloatArray:
+    """Weighted Laplacian L = D - W (Definition C.3) of an (N, N) weight matrix, zero diagonal."""
+    w = np.array(weights, dtype=float)
+    np.fill_diagonal(w, 0.0)
+    return np.diag(w.sum(axis=1)) - w
+
+
+def edge_list(adj: BoolArray) -> list[tuple[int, int]]:
+    """Undirected edges (i < j) of an adjacency, 0-based."""
+    i, j = np.nonzero(np.triu(adj, 1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))

@@ -1,0 +1,102 @@
+"""Formation metrics: I(t) (3.54), V(t) (4.15, 4.35, 4.50, 4.65), error norms, settle times.
+
+Pure functions of arrays; ``summarise`` collects them for a recorded run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from swarm.errors import pairwise_coordination_errors
+from swarm.geometry import FloatArray
+from swarm.graph import BoolArray
+from swarm.laws import LawConfig
+
+
+def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
+    """I(t) of (3.54) for N robots: sum over ordered pairs i != j of (|p_i - p_j| - |l_i - l_j|)^2.
+
+    p, l: (..., N, 2) actual positions and desired shape offsets.
+    """
+    dp = np.linalg.norm(p[..., :, None, :] - p[..., None, :, :], axis=-1)
+    dl = np.linalg.norm(l[..., :, None, :] - l[..., None, :, :], axis=-1)
+    return np.sum((dp - dl) ** 2, axis=(-1, -2))
+
+
+def lyapunov(
+    law: LawConfig, e: FloatArray, theta_e: FloatArray, c_e: FloatArray, pair_sigma: FloatArray
+) -> FloatArray:
+    """V for the law's theorem, at every sample.
+
+    e (..., N, 2), theta_e (..., N), c_e (N, 2), pair_sigma (..., N, N, 2) with zeros off the graph.
+    Nominal laws: (4.15) (with C^e = 0 it is (4.35)). Saturated: (4.50) (C^e = 0: (4.65)); with the
+    per-edge normaliser, the ln is taken per edge: 1/2 sum_i (ln(1 + e^T C e) + 1/2 sum_j ln(1 + s^T C s) + th^2).
+    """
+    sigma = pairwise_coordination_errors_batched(e)
+    quad_pair = np.sum(pair_sigma * sigma * sigma, axis=-1)  # (..., N, N)
+    quad_e = np.sum(c_e * e * e, axis=-1)  # (..., N)
+    th2 = theta_e**2
+    if not law.saturated:
+        return 0.5 * np.sum(th2 + quad_e + 0.5 * np.sum(quad_pair, axis=-1), axis=-1)
+    if law.normaliser == "thesis":
+        coupling = 0.5 * np.log1p(np.sum(quad_pair, axis=-1))
+    else:
+        coupling = 0.5 * np.sum(np.log1p(quad_pair), axis=-1)
+    return 0.5 * np.sum(np.log1p(quad_e) + coupling + th2, axis=-1)
+
+
+def pairwise_coordination_errors_batched(e: FloatArray) -> FloatArray:
+    """sigma_ij for every pair at every sample: (..., N, 2) -> (..., N, N, 2)."""
+    if e.ndim == 2:
+        return pairwise_coordination_errors(e)
+    return e[..., :, None, :] - e[..., None, :, :]
+
+
+def tracking_norms(e: FloatArray) -> FloatArray:
+    """||e_i||, (..., N)."""
+    return np.linalg.norm(e, axis=-1)
+
+
+def max_coordination_error(e: FloatArray) -> FloatArray:
+    """max over all pairs of ||sigma_ij|| (whether or not they are neighbours), (...,)."""
+    return np.max(np.linalg.norm(pairwise_coordination_errors_batched(e), axis=-1), axis=(-1, -2))
+
+
+def settle_time(t: FloatArray, signal: FloatArray, tolerance: float, t_from: float = 0.0) -> float | None:
+    """Time from t_from until signal stays <= tolerance for good; None if it never does."""
+    mask = t >= t_from
+    ts, xs = t[mask], signal[mask]
+    if xs.size == 0:
+        return None
+    above = np.flatnonzero(xs > tolerance)
+    if above.size == 0:
+        return 0.0
+    if above[-1] == xs.size - 1:
+        return None
+    return float(ts[above[-1] + 1] - t_from)
+
+
+def edge_counts(adjacency: BoolArray) -> FloatArray:
+    """Undirected edges at each sample: (T, N, N) -> (T,)."""
+    return np.sum(adjacency, axis=(-1, -2)) / 2
+
+
+def _rounded(x: float | None, digits: int = 6) -> float | None:
+    if x is None or not math.isfinite(x):
+        return None if x is None else float(x)
+    return float(f"{x:.{digits}g}")
+
+
+def phase_settle_times(
+    t: FloatArray, signal: FloatArray, tolerance: float, phase_starts: list[float]
+) -> list[dict[str, Any]]:
+    """Settle time of a signal in each phase (from 0, then from each perturbation)."""
+    out = []
+    for k, start in enumerate(phase_starts):
+        end = phase_starts[k + 1] if k + 1 < len(phase_starts) else float(t[-1]) + 1.0
+        mask = t < end
+        out.append({"from_s": start, "settle_s": _rounded(settle_time(t[mask], signal[mask], tolerance, start))})
+    return out

@@ -1,0 +1,93 @@
+"""Robot plants behind one small protocol; the unicycle (4.1) integrated exactly."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from swarm.geometry import FloatArray, cosc, sinc, wrap_angle
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """|v| <= v_max_m_s and |omega| <= omega_max_rad_s, (3.35); infinite means unlimited."""
+
+    v_max_m_s: float = float("inf")
+    omega_max_rad_s: float = float("inf")
+
+    def apply(self, v: ArrayLike, omega: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        v = np.clip(np.asarray(v, dtype=float), -self.v_max_m_s, self.v_max_m_s)
+        w = np.clip(np.asarray(omega, dtype=float), -self.omega_max_rad_s, self.omega_max_rad_s)
+        return v, w
+
+
+#: The E-Puck's limits used in the thesis's experiments (Section 4.4, Appendix D).
+EPUCK = ActuatorLimits(v_max_m_s=0.13, omega_max_rad_s=1.7)
+
+
+def unicycle_step(q: ArrayLike, v: ArrayLike, omega: ArrayLike, dt: float) -> FloatArray:
+    """Exact solution of (4.1) over dt with (v, omega) held; q is (..., 3) = (x, y, theta).
+
+    The arc formula is written with sin(a)/a and (cos(a) - 1)/a, a = omega dt, so it stays
+    exact and stable as omega -> 0 (a straight segment).
+    """
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    a = np.asarray(omega, dtype=float) * dt
+    th = q[..., 2]
+    s, c1 = sinc(a), -cosc(a)  # sin(a)/a and (1 - cos a)/a
+    dx = v * dt * (np.cos(th) * s - np.sin(th) * c1)
+    dy = v * dt * (np.sin(th) * s + np.cos(th) * c1)
+    return np.stack((q[..., 0] + dx, q[..., 1] + dy, wrap_angle(th + a)), axis=-1)
+
+
+def unicycle_rate(q: ArrayLike, v: ArrayLike, omega: ArrayLike) -> FloatArray:
+    """Right-hand side of (4.1): (v cos theta, v sin theta, omega)."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    return np.stack((v * np.cos(q[..., 2]), v * np.sin(q[..., 2]), np.asarray(omega) + 0.0 * v), axis=-1)
+
+
+class Plant(Protocol):
+    """What an agent needs of a robot: read its pose, command it for one period, displace it.
+
+    A simulated unicycle implements it here; a real robot's driver can stand behind it later.
+    """
+
+    @property
+    def pose(self) -> FloatArray:
+        """(x, y, theta) in the world frame."""
+        ...
+
+    def command(self, v: float, omega: float, dt: float) -> None:
+        """Apply (v, omega) for dt seconds (limits are the plant's own)."""
+        ...
+
+    def displace(self, dx: float, dy: float) -> None:
+        """Move the robot by (dx, dy) m: how perturbations reach a simulated robot."""
+        ...
+
+
+class SimulatedUnicycle:
+    """A unicycle (4.1) stepped exactly, with actuator limits applied to every command."""
+
+    def __init__(self, pose: ArrayLike, limits: ActuatorLimits = ActuatorLimits()) -> None:
+        self._q = np.asarray(pose, dtype=float).reshape(3).copy()
+        self.limits = limits
+        self.last_command: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def pose(self) -> FloatArray:
+        return self._q.copy()
+
+    def command(self, v: float, omega: float, dt: float) -> None:
+        v_lim, w_lim = self.limits.apply(v, omega)
+        self.last_command = (float(v_lim), float(w_lim))
+        self._q = unicycle_step(self._q, v_lim, w_lim, dt)
+
+    def displace(self, dx: float, dy: float) -> None:
+        self._q[0] += dx
+        self._q[1] += dy

@@ -1,0 +1,154 @@
+"""The results format every recorder shares (simulator now, distributed supervisor later).
+
+DIR/trajectory.csv  t,agent,x,y,theta,x_d,y_d,theta_d,e_x,e_y,theta_e,v,omega (one row per robot per sample;
+                    v, omega as applied to the plant)
+DIR/summary.json    scenario, law, graph, mode, dt, duration and the metrics (see ``summarise``)
+DIR/events.jsonl    one JSON object per event: perturbation, edge-added, edge-removed, ...
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm.conditions import Violation, saturation_bounds, stability_limit
+from swarm.metrics import (
+    edge_counts,
+    formation_index,
+    lyapunov,
+    max_coordination_error,
+    phase_settle_times,
+    tracking_norms,
+)
+from swarm.scenario import Scenario
+from swarm.sim.run import Run
+from swarm.sim.tick import formation_gains_on
+
+TRAJECTORY_HEADER = ["t", "agent", "x", "y", "theta", "x_d", "y_d", "theta_d", "e_x", "e_y", "theta_e", "v", "omega"]
+SCHEMA_VERSION = 1
+
+
+def _f(x: float | None, digits: int = 6) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return float(f"{x:.{digits}g}") if math.isfinite(x) else None
+
+
+def run_metrics(run: Run, scenario: Scenario) -> dict[str, Any]:
+    """Time series of the metrics: I, V, max ||e_i||, max ||sigma_ij||, edge count."""
+    l = scenario.reference.shape.evaluate(run.t).l
+    gains = scenario.formation_gains()
+    pairs = np.stack([formation_gains_on(gains, a).c_sigma for a in run.adjacency]) if run.adjacency.size else None
+    assert pairs is not None
+    return {
+        "I": formation_index(run.q[..., :2], l),
+        "V": lyapunov(scenario.law, run.e, run.theta_e, gains.c_e, pairs),
+        "e_norm": tracking_norms(run.e),
+        "sigma_max": max_coordination_error(run.e),
+        "edges": edge_counts(run.adjacency),
+    }
+
+
+def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violation]) -> dict[str, Any]:
+    m = run_metrics(run, scenario)
+    t = run.t
+    tol = scenario.settle_tolerance_m
+    starts = [0.0, *sorted({float(ev["t"]) for ev in run.events if ev["kind"] == "perturbation"})]  # type: ignore[arg-type]
+    e_max = m["e_norm"].max(axis=1)
+    lim = stability_limit(scenario)
+    summary: dict[str, Any] = {
+        "schema": SCHEMA_VERSION,
+        "scenario": scenario.name,
+        "law": scenario.law.name,
+        "normaliser": scenario.law.normaliser if scenario.law.saturated else None,
+        "graph": scenario.graph.model_dump(),
+        "mode": mode,
+        "dt_s": scenario.dt_s,
+        "duration_s": float(t[-1]),
+        "robots": scenario.size,
+        "sampled_stability_limit_s": _f(lim.dt_max_s),
+        "violations": [{"condition": v.condition, "message": v.message} for v in violations],
+        "metrics": {
+            "I_peak": _f(m["I"].max()),
+            "I_final": _f(m["I"][-1]),
+            "V_initial": _f(m["V"][0]),
+            "V_final": _f(m["V"][-1]),
+            "final_e_norm_m": [_f(x) for x in m["e_norm"][-1]],
+            "final_sigma_max_m": _f(m["sigma_max"][-1]),
+            "max_abs_v_m_s": _f(np.abs(run.v).max()),
+            "max_abs_omega_rad_s": _f(np.abs(run.omega).max()),
+            "settle_tolerance_m": tol,
+            "tracking_settle": phase_settle_times(t, e_max, tol, starts),
+            "coordination_settle": phase_settle_times(t, m["sigma_max"], tol, starts),
+            "edges_min": int(m["edges"].min()),
+            "edges_max": int(m["edges"].max()),
+            "edge_changes": sum(1 for ev in run.events if str(ev["kind"]).startswith("edge-") and ev["t"] != t[0]),
+        },
+    }
+    if scenario.law.saturated:
+        b = saturation_bounds(scenario)
+        lim_a = scenario.limits.actuator_limits()
+        pure = not scenario.law.tracks
+        summary["saturation"] = {
+            "v_bar": _f(lim_a.v_max_m_s),
+            "omega_bar": _f(lim_a.omega_max_rad_s),
+            "v_star": [_f(x) for x in b.v_star],
+            "omega_star": [_f(x) for x in b.omega_star],
+            ("4.63" if pure else "4.48") + "_needed_v_bar": _f(b.v_needed.max()),
+            ("4.64" if pure else "4.49") + "_needed_omega_bar": _f(b.omega_needed_printed.max()),
+            "tight_needed_omega_bar": _f(b.omega_needed_tight.max()),
+            ("4.63" if pure else "4.48") + "_holds": bool(np.all(b.v_needed <= lim_a.v_max_m_s)),
+            ("4.64" if pure else "4.49") + "_holds": bool(np.all(b.omega_needed_printed <= lim_a.omega_max_rad_s)),
+            "tight_holds": bool(np.all(b.omega_needed_tight <= lim_a.omega_max_rad_s)),
+            "max_abs_v_reached": _f(np.abs(run.v).max()),
+            "max_abs_omega_reached": _f(np.abs(run.omega).max()),
+            "v_within_v_bar": bool(np.abs(run.v).max() <= lim_a.v_max_m_s + 1e-12),
+            "omega_within_omega_bar": bool(np.abs(run.omega).max() <= lim_a.omega_max_rad_s + 1e-12),
+        }
+    return summary
+
+
+def write_trajectory_csv(run: Run, path: Path) -> None:
+    n = run.size
+    rows = np.empty((run.t.size * n, len(TRAJECTORY_HEADER)))
+    rows[:, 0] = np.repeat(run.t, n)
+    rows[:, 1] = np.tile(np.arange(1, n + 1), run.t.size)
+    rows[:, 2:5] = run.q.reshape(-1, 3)
+    rows[:, 5:7] = run.p_d.reshape(-1, 2)
+    rows[:, 7] = run.theta_d.ravel()
+    rows[:, 8:10] = run.e.reshape(-1, 2)
+    rows[:, 10] = run.theta_e.ravel()
+    rows[:, 11] = run.v_applied.ravel()
+    rows[:, 12] = run.omega_applied.ravel()
+    with path.open("w", newline="") as fh:
+        fh.write(",".join(TRAJECTORY_HEADER) + "\n")
+        fmt = ["%.6f", "%d"] + ["%.9g"] * (len(TRAJECTORY_HEADER) - 2)
+        np.savetxt(fh, rows, fmt=fmt, delimiter=",")
+
+
+def write_results(run: Run, scenario: Scenario, summary: dict[str, Any], out_dir: Path) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_trajectory_csv(run, out_dir / "trajectory.csv")
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with (out_dir / "events.jsonl").open("w") as fh:
+        for ev in run.events:
+            fh.write(json.dumps(ev) + "\n")
+    (out_dir / "scenario.json").write_text(scenario.model_dump_json(indent=2) + "\n")
+
+
+def read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a trajectory.csv, as arrays (agent as int)."""
+    with path.open() as fh:
+        header = next(csv.reader(fh))
+    if header != TRAJECTORY_HEADER:
+        raise ValueError(f"{path}: header {header} is not the results format's {TRAJECTORY_HEADER}")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    cols = {name: data[:, k] for k, name in enumerate(header)}
+    cols["agent"] = cols["agent"].astype(int)
+    return cols

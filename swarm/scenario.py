@@ -1,0 +1,292 @@
+"""Scenarios as files: the reference, robots, law, gains, graph and perturbations of one run.
+
+A scenario is TOML validated by the models below. The thesis's scenarios ship in
+``swarm/scenarios/``; any other file can be given by path.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from swarm.exceptions import ScenarioError
+from swarm.geometry import FloatArray
+from swarm.graph import BoolArray, chain_graph, complete_graph, edge_graph, empty_graph, ring_graph
+from swarm.laws import LawConfig
+from swarm.plant import EPUCK, ActuatorLimits
+from swarm.reference import HeadingMode, Shape, Trajectory
+
+Vec2 = tuple[float, float]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Reference(_Model):
+    """What the supervisor publishes as the virtual centre: trajectory, shape, heading mode."""
+
+    trajectory: Trajectory
+    shape: Shape
+    heading: HeadingMode = "forward"
+
+
+class Robot(_Model):
+    id: int = Field(ge=1)
+    initial: tuple[float, float, float]  # x [m], y [m], theta [rad]
+
+
+class Edge(_Model):
+    """An undirected edge between two robot ids, optionally with its own pair gains.
+
+    c_sigma is C_ij^sigma used by the first robot for the second; c_sigma_reverse (default:
+    the same) is C_ji^sigma. Different values break the symmetry the theorems need.
+    """
+
+    between: tuple[int, int]
+    c_sigma: Vec2 | None = None
+    c_sigma_reverse: Vec2 | None = None
+    c_theta: float | None = None
+
+
+class FixedGraph(_Model):
+    kind: Literal["none", "chain", "ring", "all-to-all"]
+
+
+class EdgeListGraph(_Model):
+    kind: Literal["edges"] = "edges"
+    edges: list[Edge]
+
+
+class RangeGraph(_Model):
+    """Neighbours by range: an edge below radius_m, dropped above radius_m + hysteresis_m."""
+
+    kind: Literal["range"] = "range"
+    radius_m: float = Field(gt=0)
+    hysteresis_m: float = Field(default=0.0, ge=0)
+
+
+GraphSpec = Annotated[FixedGraph | EdgeListGraph | RangeGraph, Field(discriminator="kind")]
+
+
+class Gains(_Model):
+    """Control gains. Each of c_e and c_theta is one value for all robots or one per robot.
+
+    c_sigma and c_theta_pair are the pair gains of every edge that does not list its own.
+    leader (robot id) is for the leader-follower law: only it keeps tracking gains.
+    """
+
+    c_e: Vec2 | list[Vec2] = (0.0, 0.0)
+    c_theta: float | list[float] = 0.5
+    c_sigma: Vec2 = (0.0, 0.0)
+    c_theta_pair: float = 0.0
+    leader: int | None = None
+
+
+class Perturbation(_Model):
+    """Robot `agent` displaced by (dx_m, dy_m) at the first tick t_k >= t_s."""
+
+    t_s: float = Field(ge=0)
+    agent: int = Field(ge=1)
+    dx_m: float
+    dy_m: float
+
+
+class Limits(_Model):
+    """Actuator limits; preset "epuck" is 0.13 m/s and 1.7 rad/s."""
+
+    preset: Literal["epuck"] | None = None
+    v_max_m_s: float | None = Field(default=None, gt=0)
+    omega_max_rad_s: float | None = Field(default=None, gt=0)
+
+    def actuator_limits(self) -> ActuatorLimits:
+        base = EPUCK if self.preset == "epuck" else ActuatorLimits()
+        return ActuatorLimits(
+            self.v_max_m_s if self.v_max_m_s is not None else base.v_max_m_s,
+            self.omega_max_rad_s if self.omega_max_rad_s is not None else base.omega_max_rad_s,
+        )
+
+
+class Scenario(_Model):
+    name: str
+    description: str = ""
+    formation: str = "default"
+    law: LawConfig = LawConfig()
+    reference: Reference
+    robots: list[Robot] = Field(min_length=1)
+    gains: Gains = Gains()
+    graph: GraphSpec = FixedGraph(kind="none")
+    perturbations: list[Perturbation] = []
+    limits: Limits = Limits()
+    duration_s: float = Field(gt=0)
+    dt_s: float = Field(gt=0)
+    settle_tolerance_m: float = Field(default=0.01, gt=0)
+    allow_violations: list[str] = []
+
+    @field_validator("robots")
+    @classmethod
+    def _ids_one_to_n(cls, robots: list[Robot]) -> list[Robot]:
+        ids = [r.id for r in robots]
+        if ids != list(range(1, len(ids) + 1)):
+            raise ValueError(f"robot ids must be 1..N in order, got {ids}")
+        return robots
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        n = len(self.robots)
+        if self.reference.shape.size != n:
+            raise ValueError(f"the shape has {self.reference.shape.size} offsets but there are {n} robots")
+        for name in ("c_e", "c_theta"):
+            value = getattr(self.gains, name)
+            if isinstance(value, list) and len(value) != n:
+                raise ValueError(f"gains.{name} has {len(value)} entries for {n} robots")
+        ids = set(range(1, n + 1))
+        for p in self.perturbations:
+            if p.agent not in ids:
+                raise ValueError(f"perturbation at t = {p.t_s} names robot {p.agent}; robots are 1..{n}")
+        if isinstance(self.graph, EdgeListGraph):
+            for edge in self.graph.edges:
+                if not set(edge.between) <= ids:
+                    raise ValueError(f"edge {edge.between} names a robot outside 1..{n}")
+        if self.law.name == "leader-follower" and self.gains.leader not in ids:
+            raise ValueError("law leader-follower needs gains.leader = the id of the leading robot")
+        return self
+
+    @property
+    def size(self) -> int:
+        return len(self.robots)
+
+    @property
+    def initial_states(self) -> FloatArray:
+        return np.array([r.initial for r in self.robots], dtype=float)
+
+    @property
+    def steps(self) -> int:
+        """Ticks in the run: t_k = k dt for k = 0 .. steps."""
+        return int(math.floor(self.duration_s / self.dt_s + 1e-9))
+
+    def formation_gains(self) -> FormationGains:
+        return build_gains(self)
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with fields changed, validated again."""
+        data = self.model_dump()
+        data.update({k: v.model_dump() if isinstance(v, BaseModel) else v for k, v in changes.items()})
+        return Scenario.model_validate(data)
+
+
+@dataclass(frozen=True)
+class FormationGains:
+    """Gains as arrays over 0-based robot indices.
+
+    pair_sigma[i, j] is C_ij^sigma (zero where no edge can exist); adjacency is the fixed graph,
+    or None for a range graph, whose edges come from positions each tick.
+    """
+
+    c_e: FloatArray  # (N, 2)
+    c_theta: FloatArray  # (N,)
+    pair_sigma: FloatArray  # (N, N, 2)
+    pair_theta: FloatArray  # (N, N)
+    adjacency: BoolArray | None
+
+
+def build_gains(s: Scenario) -> FormationGains:
+    n = s.size
+    g = s.gains
+    c_e = np.broadcast_to(np.asarray(g.c_e, dtype=float), (n, 2)).copy()
+    if not s.law.tracks:
+        c_e[:] = 0.0
+    if s.law.name == "leader-follower" and g.leader is not None:
+        keep = c_e[g.leader - 1].copy()
+        c_e[:] = 0.0
+        c_e[g.leader - 1] = keep
+    c_theta = np.broadcast_to(np.asarray(g.c_theta, dtype=float), (n,)).copy()
+    pair_sigma = np.broadcast_to(np.asarray(g.c_sigma, dtype=float), (n, n, 2)).copy()
+    pair_theta = np.full((n, n), float(g.c_theta_pair))
+    graph = s.graph
+    adjacency: BoolArray | None
+    if isinstance(graph, RangeGraph):
+        adjacency = None
+    elif isinstance(graph, EdgeListGraph):
+        pairs = [(e.between[0] - 1, e.between[1] - 1) for e in graph.edges]
+        adjacency = edge_graph(n, pairs)
+        for (i, j), e in zip(pairs, graph.edges, strict=True):
+            fwd = e.c_sigma if e.c_sigma is not None else g.c_sigma
+            rev = e.c_sigma_reverse if e.c_sigma_reverse is not None else fwd
+            pair_sigma[i, j], pair_sigma[j, i] = fwd, rev
+            if e.c_theta is not None:
+                pair_theta[i, j] = pair_theta[j, i] = e.c_theta
+    else:
+        adjacency = {
+            "none": empty_graph,
+            "chain": chain_graph,
+            "ring": ring_graph,
+            "all-to-all": complete_graph,
+        }[graph.kind](n)
+    for k in range(n):
+        pair_sigma[k, k] = 0.0
+        pair_theta[k, k] = 0.0
+    if adjacency is not None:
+        pair_sigma *= adjacency[..., None]
+        pair_theta *= adjacency
+    return FormationGains(c_e, c_theta, pair_sigma, pair_theta, adjacency)
+
+
+def _scenario_dir() -> Path:
+    return Path(__file__).parent / "scenarios"
+
+
+def list_scenarios() -> list[str]:
+    """Names of the scenarios shipped with swarm."""
+    return sorted(p.stem for p in _scenario_dir().glob("*.toml"))
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{source}: invalid scenario:"]
+        for err in exc.errors():
+            where = ".".join(str(p) for p in err["loc"]) or "(top level)"
+            lines.append(f"  {where}: {err['msg']}")
+        raise ScenarioError("\n".join(lines)) from exc
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name (see `swarm scenarios`) or a TOML file by path."""
+    path = Path(name_or_path)
+    if not path.exists() and path.suffix != ".toml" and path.parent == Path("."):
+        path = _scenario_dir() / f"{name_or_path}.toml"
+        if not path.exists():
+            known = ", ".join(list_scenarios())
+            raise ScenarioError(f"no scenario named {name_or_path!r}; shipped scenarios: {known}; or give a path")
+    if not path.exists():
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist")
+    return parse_scenario(path.read_text(), str(path))
+
+
+def parse_graph_option(text: str) -> FixedGraph | RangeGraph:
+    """--graph none|chain|ring|all-to-all|range:RADIUS[:HYSTERESIS]."""
+    if text in ("none", "chain", "ring", "all-to-all"):
+        return FixedGraph(kind=text)  # type: ignore[arg-type]
+    if text.startswith("range:"):
+        parts = text.split(":")[1:]
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            values = []
+        if 1 <= len(values) <= 2 and values[0] > 0 and (len(values) == 1 or values[1] >= 0):
+            return RangeGraph(radius_m=values[0], hysteresis_m=values[1] if len(values) == 2 else 0.0)
+    raise ScenarioError(
+        f"--graph {text!r} is not a graph; use none, chain, ring, all-to-all or range:RADIUS[:HYSTERESIS] (metres)"
+    )

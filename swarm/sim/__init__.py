@@ -1,0 +1,17 @@
+"""Centralised simulator: N robots in one process running the same law functions as agents."""
+
+from typing import Literal
+
+from swarm.scenario import Scenario
+from swarm.sim.continuous import simulate_continuous
+from swarm.sim.discrete import simulate_discrete
+from swarm.sim.run import Run
+
+Mode = Literal["discrete", "continuous"]
+
+
+def simulate(scenario: Scenario, mode: Mode = "discrete") -> Run:
+    return simulate_discrete(scenario) if mode == "discrete" else simulate_continuous(scenario)
+
+
+__all__ = ["Mode", "Run", "simulate", "simulate_continuous", "simulate_discrete"]
