@@ -98,6 +98,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare_modes(args: argparse.Namespace) -> int:
+    from swarm.validation import mode_difference
+
+    s = _scenario_with_options(args)
+    rows = mode_difference(s, args.dts)
+    print(f"{s.name}: discrete vs continuous over {s.duration_s:g} s (positions, all robots)")
+    print(f"  {'dt [ms]':>8}  {'RMS [m]':>10}  {'max [m]':>10}")
+    for r in rows:
+        print(f"  {r['dt_s'] * 1e3:8.3g}  {r['rms_m']:10.3e}  {r['max_m']:10.3e}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm", description="Formation control of unicycle robots (thesis Ch. 4).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -119,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="runs/latest", help="results directory (default: runs/latest)")
     sp.add_argument("--plot", action="store_true", help="also write thesis-style PNG figures")
     sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("compare-modes", help="RMS position difference of discrete runs against continuous mode")
+    sp.add_argument("scenario")
+    sp.add_argument("--dts", type=float, nargs="+", default=[0.004, 0.002, 0.001], help="periods [s]")
+    sp.add_argument("--duration", type=float)
+    sp.add_argument("--json", help="also write the table as JSON here")
+    sp.set_defaults(func=cmd_compare_modes)
     return p
 
 

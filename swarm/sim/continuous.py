@@ -1,7 +1,7 @@
 """Centralised simulator, continuous mode: a high-accuracy reference solution.
 
-The closed loop (4.1) with the law evaluated continuously is integrated by DOP853 (rtol 1e-11,
-atol 1e-12), restarted at every perturbation and every breakpoint of the reference (where
+The closed loop (4.1) with the law evaluated continuously is integrated by DOP853 (rtol 1e-12,
+atol 1e-13), restarted at every perturbation and every breakpoint of the reference (where
 omega_vc^d may jump), and sampled on the output grid t_k = k dt. A range graph is re-evaluated
 at each output point and held in between (the only sampled element of this mode).
 """
@@ -20,8 +20,8 @@ from swarm.sim.discrete import graph_events
 from swarm.sim.run import Run
 from swarm.sim.tick import formation_tick, tick_of
 
-RTOL = 1e-11
-ATOL = 1e-12
+RTOL = 1e-12
+ATOL = 1e-13
 
 
 def simulate_continuous(scenario: Scenario) -> Run:

@@ -1,0 +1,42 @@
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from swarm.graph import (
+    chain_graph,
+    complete_graph,
+    connected_components,
+    edge_graph,
+    is_connected,
+    laplacian,
+    range_graph,
+    ring_graph,
+)
+
+
+def test_fixed_graphs() -> None:
+    assert chain_graph(3).sum() == 4 and ring_graph(4).sum() == 8 and complete_graph(4).sum() == 12
+    assert connected_components(edge_graph(5, [(0, 1), (3, 4)])) == [[0, 1], [2], [3, 4]]
+    assert is_connected(ring_graph(5)) and not is_connected(edge_graph(3, [(0, 1)]))
+
+
+def test_laplacian_rows_sum_to_zero_and_count_components() -> None:
+    w = edge_graph(6, [(0, 1), (1, 2), (3, 4)]) * 2.5
+    lap = laplacian(w)
+    np.testing.assert_allclose(lap.sum(axis=1), 0)
+    assert np.sum(np.abs(np.linalg.eigvalsh(lap)) < 1e-9) == 3  # zero eigenvalues = components
+
+
+@given(arrays(float, (6, 2), elements=st.floats(-3, 3)), arrays(float, (6, 2), elements=st.floats(-0.3, 0.3)))
+def test_range_graph_is_symmetric_with_hysteresis(p0: np.ndarray, step: np.ndarray) -> None:
+    a0 = range_graph(p0, 1.5, 0.2)
+    a1 = range_graph(p0 + step, 1.5, 0.2, previous=a0)
+    for a in (a0, a1):
+        assert np.array_equal(a, a.T) and not a.diagonal().any()
+    d1 = np.linalg.norm((p0 + step)[:, None] - (p0 + step)[None], axis=-1)
+    kept = a0 & a1
+    assert np.all(d1[kept] <= 1.7)
+    assert np.all(a1[(d1 < 1.5) & ~np.eye(6, dtype=bool)])  # every close pair is an edge
+    assert not np.any(a1[d1 > 1.7])  # beyond the band every edge is gone
+    assert not np.any(a1 & ~a0 & (d1 >= 1.5))  # a new edge needs d < R
