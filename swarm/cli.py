@@ -112,6 +112,66 @@ def cmd_compare_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.robot import main
+
+    return main(args=args)
+
+
+def cmd_supervisor(args: argparse.Namespace) -> int:
+    from agents.supervisor import main
+
+    return main(args=args)
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from swarm.conditions import enforce
+    from swarm.demo import switching_demo
+    from swarm.runtime.launcher import launch
+    from swarm.scenario import load_scenario
+
+    if args.scenario in (None, "demo-switching"):
+        s = switching_demo(args.n or 6, duration_s=args.duration or 40.0)
+    else:
+        s = load_scenario(args.scenario)
+        if args.n is not None and args.n != s.size:
+            raise SwarmError(f"scenario {s.name!r} has {s.size} robots; -n resizes only the default demo")
+    mode = args.mode
+    period = args.dt if args.dt is not None else (s.dt_s if mode == "lockstep" else 0.02)
+    check = s.replace(dt_s=period, duration_s=args.duration or s.duration_s)
+    enforce(check, tuple(args.allow or ()))  # refuse here, before any process starts
+    out = Path(args.out or f"runs/{s.name}-{mode}")
+    out.mkdir(parents=True, exist_ok=True)
+    scenario_file = out / "scenario.input.json"
+    scenario_file.write_text(s.model_dump_json(indent=2))
+    print(f"swarm launch: {s.name}, {s.size} agents, {mode}, period {period * 1e3:g} ms -> {out}/")
+    result = launch(scenario_file, s, mode=mode, out_dir=out, dt=args.dt, duration=args.duration,
+                    allow=tuple(args.allow or ()), status=not args.quiet)
+    for f in result.failures:
+        print(f"swarm launch: {f}", file=sys.stderr)
+    if result.summary is not None and "metrics" in result.summary:
+        print(_table(result.summary))
+    print(f"swarm launch: results in {out}/ (trajectory.csv, summary.json, events.jsonl, logs/)")
+    return result.returncode
+
+
+def cmd_perturb(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from swarm.runtime.supervisor import perturb
+    from swarm.runtime.transport import DEFAULT_SUPERVISOR_ENDPOINT, zenoh_config
+
+    conf = zenoh_config(args.zenoh_config, args.connect or [DEFAULT_SUPERVISOR_ENDPOINT], [])
+    with zenoh.open(conf) as session:
+        ack = perturb(session, args.formation, args.agent, args.dx, args.dy, timeout_s=args.timeout)
+    if not ack.applied:
+        print(f"swarm perturb: not applied: {ack.error}", file=sys.stderr)
+        return 1
+    print(f"agent {ack.agent} displaced by ({args.dx:g}, {args.dy:g}) m at t = {ack.t:.3f} s (tick {ack.tick}); "
+          f"now at ({ack.x:.3f}, {ack.y:.3f})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm", description="Formation control of unicycle robots (thesis Ch. 4).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -140,6 +200,39 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float)
     sp.add_argument("--json", help="also write the table as JSON here")
     sp.set_defaults(func=cmd_compare_modes)
+
+    from agents.robot import build_parser as agent_parser
+    from agents.supervisor import build_parser as supervisor_parser
+
+    sp = sub.add_parser("agent", help="run one robot agent process")
+    agent_parser(sp)
+    sp.set_defaults(func=cmd_agent)
+
+    sp = sub.add_parser("supervisor", help="run the supervisor (virtual centre, clock, recorder)")
+    supervisor_parser(sp)
+    sp.set_defaults(func=cmd_supervisor)
+
+    sp = sub.add_parser("launch", help="start the supervisor and every agent on this host")
+    sp.add_argument("scenario", nargs="?", help="scenario (default: the switching-graph demo)")
+    sp.add_argument("-n", type=int, help="number of robots of the default demo (default 6)")
+    sp.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
+    sp.add_argument("--duration", type=float, help="run length [s]")
+    sp.add_argument("--dt", type=float, help="lockstep tick / realtime loop period [s] (realtime default 0.02)")
+    sp.add_argument("--out", help="results directory (default runs/<scenario>-<mode>)")
+    sp.add_argument("--allow", nargs="*", metavar="CONDITION")
+    sp.add_argument("--quiet", action="store_true", help="no live status table")
+    sp.set_defaults(func=cmd_launch)
+
+    sp = sub.add_parser("perturb", help="displace a robot of a running formation now")
+    sp.add_argument("--agent", type=int, required=True)
+    sp.add_argument("--dx", type=float, required=True, help="[m]")
+    sp.add_argument("--dy", type=float, required=True, help="[m]")
+    sp.add_argument("--formation", default="demo", help="formation name (default: demo)")
+    sp.add_argument("--connect", action="append", metavar="ENDPOINT",
+                    help="endpoint of the formation's network (default tcp/127.0.0.1:7447)")
+    sp.add_argument("--zenoh-config")
+    sp.add_argument("--timeout", type=float, default=10.0)
+    sp.set_defaults(func=cmd_perturb)
     return p
 
 

@@ -60,11 +60,14 @@ def range_graph(
     Both ends decide from the same pair distance, so the result is symmetric by construction.
     """
     d = distances(positions)
-    near = d < radius_m
-    if previous is not None and hysteresis_m > 0:
-        near |= previous & (d <= radius_m + hysteresis_m)
+    near = in_range(d, previous if previous is not None else np.zeros(d.shape, dtype=bool), radius_m, hysteresis_m)
     np.fill_diagonal(near, False)
     return near
+
+
+def in_range(d: FloatArray, was_edge: BoolArray, radius_m: float, hysteresis_m: float) -> BoolArray:
+    """The range rule with hysteresis for distances d: d < R, or an existing edge with d <= R + h."""
+    return (d < radius_m) | (was_edge & (d <= radius_m + hysteresis_m))
 
 
 def connected_components(adj: BoolArray) -> list[list[int]]:

@@ -114,7 +114,8 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
     return summary
 
 
-def write_trajectory_csv(run: Run, path: Path) -> None:
+def write_trajectory_csv(run: Run, path: Path, present: np.ndarray | None = None) -> None:
+    """One row per robot per sample; with `present` (T, N), only the samples actually recorded."""
     n = run.size
     rows = np.empty((run.t.size * n, len(TRAJECTORY_HEADER)))
     rows[:, 0] = np.repeat(run.t, n)
@@ -126,15 +127,20 @@ def write_trajectory_csv(run: Run, path: Path) -> None:
     rows[:, 10] = run.theta_e.ravel()
     rows[:, 11] = run.v_applied.ravel()
     rows[:, 12] = run.omega_applied.ravel()
+    if present is not None:
+        rows = rows[present.ravel()]
     with path.open("w", newline="") as fh:
         fh.write(",".join(TRAJECTORY_HEADER) + "\n")
-        fmt = ["%.6f", "%d"] + ["%.9g"] * (len(TRAJECTORY_HEADER) - 2)
+        # Full precision: runs are compared to 1e-9 m (lockstep against the simulator).
+        fmt = ["%.9f", "%d"] + ["%.17g"] * (len(TRAJECTORY_HEADER) - 2)
         np.savetxt(fh, rows, fmt=fmt, delimiter=",")
 
 
-def write_results(run: Run, scenario: Scenario, summary: dict[str, Any], out_dir: Path) -> None:
+def write_results(
+    run: Run, scenario: Scenario, summary: dict[str, Any], out_dir: Path, present: np.ndarray | None = None
+) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_trajectory_csv(run, out_dir / "trajectory.csv")
+    write_trajectory_csv(run, out_dir / "trajectory.csv", present)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     with (out_dir / "events.jsonl").open("w") as fh:
         for ev in run.events:

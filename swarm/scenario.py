@@ -242,9 +242,13 @@ def _scenario_dir() -> Path:
     return Path(__file__).parent / "scenarios"
 
 
+#: Scenarios made by code rather than shipped as files (`swarm launch -n N` resizes them).
+GENERATED = ("demo-switching",)
+
+
 def list_scenarios() -> list[str]:
     """Names of the scenarios shipped with swarm."""
-    return sorted(p.stem for p in _scenario_dir().glob("*.toml"))
+    return sorted([*(p.stem for p in _scenario_dir().glob("*.toml")), *GENERATED])
 
 
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
@@ -263,7 +267,11 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A shipped scenario by name (see `swarm scenarios`) or a TOML file by path."""
+    """A shipped scenario by name (see `swarm scenarios`), or a TOML (or JSON) file by path."""
+    if str(name_or_path) == "demo-switching":
+        from swarm.demo import switching_demo
+
+        return switching_demo()
     path = Path(name_or_path)
     if not path.exists() and path.suffix != ".toml" and path.parent == Path("."):
         path = _scenario_dir() / f"{name_or_path}.toml"
@@ -272,6 +280,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(f"no scenario named {name_or_path!r}; shipped scenarios: {known}; or give a path")
     if not path.exists():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist")
+    if path.suffix == ".json":
+        try:
+            return Scenario.model_validate_json(path.read_text())
+        except ValidationError as exc:
+            raise ScenarioError(f"{path}: invalid scenario: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}") from exc
     return parse_scenario(path.read_text(), str(path))
 
 

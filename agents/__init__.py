@@ -1,0 +1,1 @@
+"""The runnable processes: robot agents, the supervisor, the launcher's children."""

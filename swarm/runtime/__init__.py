@@ -1,0 +1,4 @@
+"""The distributed runtime: keys, messages, transport, clocks and the agent/supervisor loops.
+
+Control laws stay in swarm.laws; this package only moves data and keeps time.
+"""

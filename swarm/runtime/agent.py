@@ -1,0 +1,598 @@
+"""One robot as an asyncio agent: its plant, its law, its neighbours, over Zenoh.
+
+One tick: latest reference -> desired state -> own e_i, theta_i^e -> neighbours' latest errors
+-> law (the same swarm.laws function the simulator uses) -> actuator limits -> plant -> publish.
+
+Lockstep: each Tick(k) from the supervisor makes the agent publish its state at t_k, wait for
+the tick-k states of the agents it may couple with, compute u_k and integrate over [t_k, t_k+1].
+Realtime: the agent ticks on its own at t_k = k * period of the supervisor's mission clock,
+with the freshest neighbour data it has.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from swarm.conditions import stability_limit
+from swarm.errors import heading_error, tracking_error
+from swarm.exceptions import SwarmError
+from swarm.laws import LocalGains, LocalInputs
+from swarm.plant import Plant, SimulatedUnicycle
+from swarm.reference import desired_states
+from swarm.runtime.clock import MissionClock
+from swarm.runtime.keys import Keys
+from swarm.runtime.messages import (
+    AgentState,
+    Clock,
+    Control,
+    Decoder,
+    Dropped,
+    Perturb,
+    PerturbAck,
+    Reference,
+    Tick,
+    encode,
+)
+from swarm.runtime.neighbours import mutual, range_candidates
+from swarm.runtime.transport import LoopBridge, payload_bytes
+from swarm.scenario import RangeGraph, Scenario
+from swarm.stability import local_stability_limit
+
+log = logging.getLogger("swarm.agent")
+
+
+class AgentRefused(SwarmError):
+    """The agent will not start (duplicate id, unstable gains at its period, ...)."""
+
+
+@dataclass
+class Peer:
+    """What this agent knows of another agent: its latest states (a few ticks) and liveliness."""
+
+    history: deque[AgentState] = field(default_factory=lambda: deque(maxlen=8))
+    received_at: float = 0.0
+    last_seq: int = -1
+
+    @property
+    def latest(self) -> AgentState | None:
+        return self.history[-1] if self.history else None
+
+    def at_tick(self, k: int) -> AgentState | None:
+        for s in reversed(self.history):
+            if s.tick == k:
+                return s
+        return None
+
+
+@dataclass
+class FormationView:
+    """Robot i's slice of the reference: what it needs each tick."""
+
+    scenario: Scenario
+    revision: int
+    index: int
+    period_s: float
+    mode: str
+
+    def __post_init__(self) -> None:
+        g = self.scenario.formation_gains()
+        i = self.index
+        self.c_e = g.c_e[i]
+        self.c_theta = float(g.c_theta[i])
+        self.pair_sigma = g.pair_sigma[i]  # (N, 2)
+        self.pair_theta = g.pair_theta[i]  # (N,)
+        self.fixed_neighbours: set[int] | None = (
+            None if g.adjacency is None else {int(j) + 1 for j in np.flatnonzero(g.adjacency[i])}
+        )
+        self.size = self.scenario.size
+        self.limits = self.scenario.limits.actuator_limits()
+
+    def potential(self) -> set[int]:
+        """Agents this robot may ever couple with."""
+        if self.fixed_neighbours is not None:
+            return set(self.fixed_neighbours)
+        return set(range(1, self.size + 1)) - {self.index + 1}
+
+
+class Agent:
+    def __init__(
+        self,
+        agent_id: int,
+        formation: str,
+        session: zenoh.Session,
+        *,
+        scenario: Scenario | None = None,
+        max_age_s: float = 0.25,
+        allow: tuple[str, ...] = (),
+        pose: tuple[float, float, float] | None = None,
+        period_s: float | None = None,
+        plant_factory: Callable[[tuple[float, float, float], Any], Plant] | None = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.id = agent_id
+        self.keys = Keys(formation)
+        self.session = session
+        self.fallback_scenario = scenario
+        self.max_age_s = max_age_s
+        self.allow = allow
+        self.pose_override = pose
+        self.period_override = period_s
+        self.plant_factory = plant_factory or (lambda q, limits: SimulatedUnicycle(q, limits))
+        self.mono = monotonic
+        self.clock = MissionClock(monotonic)
+        self.peers: dict[int, Peer] = {}
+        self.alive: set[int] = set()
+        self.dropped: dict[str, int] = {}
+        self.view: FormationView | None = None
+        self.pending_reference: Reference | None = None
+        self.plant: Plant | None = None
+        self.seq = 0
+        self.last_input: tuple[float, float] = (0.0, 0.0)
+        self.last_input_tick = -1
+        self.last_neighbours: list[int] = []
+        self.candidates: set[int] = set()
+        self.lockstep_edges: set[int] = set()
+        self.pending_perturbations: list[tuple[Perturb, Any]] = []
+        self.ticks: asyncio.Queue[Tick] = asyncio.Queue()
+        self.stop = asyncio.Event()
+        self.changed = asyncio.Event()
+        self.loop_period_s = 0.0
+        self.deadline_misses = 0
+        self.nbr_age_max_s = 0.0
+        self._decoders = {k: Decoder(k) for k in (AgentState, Reference, Tick, Clock, Control, Perturb)}
+        self._entities: list[Any] = []
+
+    # ---- inbound data (all handlers run on the event loop thread) ----
+
+    def _drop(self, reason: str) -> None:
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+
+    def _decode(self, kind: type, payload: bytes) -> Any:
+        try:
+            return self._decoders[kind].decode(payload)
+        except Dropped as exc:
+            self._drop(exc.reason)
+            return None
+
+    def _on_state(self, key: str, payload: bytes) -> None:
+        sender = self.keys.agent_of(key)
+        if sender == self.id:
+            return
+        msg: AgentState | None = self._decode(AgentState, payload)
+        if msg is None:
+            return
+        size = self.view.size if self.view else (self.fallback_scenario.size if self.fallback_scenario else 0)
+        if sender is None or msg.agent != sender or not 1 <= msg.agent <= size:
+            self._drop("unknown_sender")
+            return
+        peer = self.peers.setdefault(msg.agent, Peer())
+        if msg.seq <= peer.last_seq:
+            self._drop("stale")
+            return
+        peer.last_seq = msg.seq
+        peer.history.append(msg)
+        peer.received_at = self.mono()
+        self.changed.set()
+
+    def _on_alive(self, key: str, kind: zenoh.SampleKind) -> None:
+        agent = self.keys.agent_of(key)
+        if agent is None or agent == self.id:
+            return
+        if kind == zenoh.SampleKind.PUT:
+            self.alive.add(agent)
+        else:
+            self.alive.discard(agent)
+            self.peers.pop(agent, None)
+        self.changed.set()
+
+    def _on_reference(self, payload: bytes) -> None:
+        msg: Reference | None = self._decode(Reference, payload)
+        if msg is not None and (self.view is None or msg.revision > self.view.revision):
+            self.pending_reference = msg
+            self.changed.set()
+
+    def _on_tick(self, payload: bytes) -> None:
+        msg: Tick | None = self._decode(Tick, payload)
+        if msg is not None:
+            self.ticks.put_nowait(msg)
+
+    def _on_clock(self, payload: bytes, received_at: float) -> None:
+        msg: Clock | None = self._decode(Clock, payload)
+        if msg is not None:
+            self.clock.observe(msg.t, received_at)
+            self.changed.set()
+
+    def _on_control(self, payload: bytes) -> None:
+        msg: Control | None = self._decode(Control, payload)
+        if msg is not None and msg.command == "stop":
+            log.info("agent %d: stop requested (%s)", self.id, msg.reason)
+            self.stop.set()
+
+    def _on_perturb(self, query: Any, payload: bytes) -> None:
+        msg: Perturb | None = self._decode(Perturb, payload)
+        if msg is None or msg.agent != self.id:
+            reply = PerturbAck(agent=self.id, applied=False, error="bad perturbation request")
+            query.reply(self.keys.agent_perturb(self.id), encode(reply))
+            query.drop()
+            return
+        self.pending_perturbations.append((msg, query))
+
+    # ---- setup ----
+
+    def _declare(self, loop: asyncio.AbstractEventLoop) -> None:
+        bridge = LoopBridge(loop)
+        k = self.keys
+        s = self.session
+        on_state = bridge.wrap(self._on_state)
+        on_clock = bridge.wrap(self._on_clock)
+        self._entities += [
+            s.declare_subscriber(k.all_states, lambda smp: on_state(str(smp.key_expr), payload_bytes(smp))),
+            s.liveliness().declare_subscriber(
+                k.all_alive, _kind_cb(bridge.wrap(self._on_alive)), history=True
+            ),
+            s.declare_subscriber(k.reference, _payload_cb(bridge.wrap(self._on_reference))),
+            s.declare_subscriber(k.tick, _payload_cb(bridge.wrap(self._on_tick))),
+            s.declare_subscriber(k.clock, lambda smp: on_clock(payload_bytes(smp), self.mono())),
+            s.declare_subscriber(k.control, _payload_cb(bridge.wrap(self._on_control))),
+        ]
+        on_perturb = bridge.wrap(self._on_perturb)
+        self._entities.append(
+            s.declare_queryable(
+                k.agent_perturb(self.id),
+                lambda q: on_perturb(q, bytes(q.payload.to_bytes()) if q.payload is not None else b""),
+            )
+        )
+        self.publisher = s.declare_publisher(k.state(self.id))
+
+    def _refuse_duplicate(self) -> None:
+        replies = self.session.liveliness().get(self.keys.alive(self.id), timeout=1.0)
+        for reply in replies:
+            if reply.ok is not None:
+                raise AgentRefused(
+                    f"agent {self.id} is already running in formation {self.keys.formation!r} (its liveliness "
+                    f"token {self.keys.alive(self.id)} exists): stop it first or start this one with another --id"
+                )
+
+    async def _fetch_reference(self, timeout_s: float) -> None:
+        deadline = self.mono() + timeout_s
+        waited = False
+        while self.pending_reference is None:
+            replies = await asyncio.to_thread(lambda: list(self.session.get(self.keys.reference, timeout=1.0)))
+            for reply in replies:
+                if reply.ok is not None:
+                    self._on_reference(bytes(reply.ok.payload.to_bytes()))
+            if self.pending_reference is not None:
+                break
+            if self.mono() > deadline:
+                raise AgentRefused(f"no supervisor answered on {self.keys.reference} within {timeout_s:g} s")
+            if not waited:
+                log.info("agent %d: waiting for the supervisor's reference on %s", self.id, self.keys.reference)
+                waited = True
+            await asyncio.sleep(0.2)
+        self._adopt_reference()
+
+    def _adopt_reference(self) -> None:
+        msg = self.pending_reference
+        if msg is None:
+            return
+        self.pending_reference = None
+        try:
+            scenario = parse_scenario_json(msg.scenario_json)
+        except SwarmError as exc:
+            log.error("agent %d: rejected reference revision %d: %s", self.id, msg.revision, exc)
+            self._drop("bad_reference")
+            return
+        if not 1 <= self.id <= scenario.size:
+            raise AgentRefused(f"agent id {self.id} is outside the formation's robots 1..{scenario.size}")
+        period = self.period_override if msg.mode == "realtime" and self.period_override else scenario.dt_s
+        view = FormationView(scenario, msg.revision, self.id - 1, period, msg.mode)
+        self._check_stability(view)
+        self.view = view
+        if self.plant is None:
+            q = self.pose_override or scenario.robots[self.id - 1].initial
+            self.plant = self.plant_factory(q, view.limits)
+        log.info("agent %d: reference revision %d (%s, period %.4g s)", self.id, msg.revision, msg.mode, period)
+
+    def _check_stability(self, view: FormationView) -> None:
+        if "sampled-stability" in self.allow or "sampled-stability" in view.scenario.allow_violations:
+            return
+        law = view.scenario.law
+        nbrs = sorted(view.potential())
+        idx = [j - 1 for j in nbrs]
+        lim = local_stability_limit(
+            view.c_e,
+            view.pair_sigma[idx],
+            float(law.heading_slope(np.array([view.c_theta]))[0]),
+            view.pair_theta[idx],
+            position_slope=law.position_slope,
+            heading_sync=law.name == "angular-synchronisation",
+        )
+        if view.period_s >= lim.dt_max_s:
+            whole = stability_limit(view.scenario)
+            raise AgentRefused(
+                f"agent {self.id}: law {law.name} with these gains is unstable at a {view.period_s * 1e3:.3g} ms period: "
+                f"this robot's own bound (gains and {len(nbrs)} neighbours) is {lim.dt_max_s * 1e3:.3g} ms "
+                f"(the formation's is {whole.dt_max_s * 1e3:.3g} ms). Use a shorter period (--dt), gains that fit "
+                f"the rate, or the saturated law; --allow sampled-stability runs it anyway"
+            )
+
+    # ---- one tick ----
+
+    def _own_errors(self, t: float) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+        assert self.view is not None and self.plant is not None
+        ref = self.view.scenario.reference
+        d = desired_states(ref.trajectory, ref.shape, np.array([t]), ref.heading)
+        i = self.view.index
+        q = self.plant.pose
+        e = tracking_error(d.p[0, i], q[:2])
+        th_e = float(heading_error(d.theta[0, i], q[2]))
+        return q, e, th_e, float(d.v[0, i]), float(d.omega[0, i])
+
+    def _apply_perturbations(self, t: float, k: int, scheduled: list[tuple[int, float, float]]) -> None:
+        assert self.plant is not None
+        for agent, dx, dy in scheduled:
+            if agent == self.id:
+                self.plant.displace(dx, dy)
+                log.info("agent %d: displaced by (%g, %g) at t = %g (scheduled)", self.id, dx, dy, t)
+        keep = []
+        for msg, query in self.pending_perturbations:
+            if msg.t_apply is not None and t < msg.t_apply - 1e-9:
+                keep.append((msg, query))
+                continue
+            self.plant.displace(msg.dx, msg.dy)
+            q = self.plant.pose
+            log.info("agent %d: displaced by (%g, %g) at t = %g", self.id, msg.dx, msg.dy, t)
+            ack = PerturbAck(agent=self.id, applied=True, t=t, tick=k, x=float(q[0]), y=float(q[1]))
+            try:
+                query.reply(self.keys.agent_perturb(self.id), encode(ack))
+                query.drop()
+            except Exception as exc:  # the asker may have given up; the displacement stands
+                log.warning("agent %d: could not acknowledge a perturbation: %s", self.id, exc)
+        self.pending_perturbations = keep
+
+    def _publish(self, k: int, t: float, q: np.ndarray, e: np.ndarray, th_e: float) -> None:
+        assert self.view is not None
+        self.seq += 1
+        msg = AgentState(
+            agent=self.id, seq=self.seq, tick=k, t=t, x=float(q[0]), y=float(q[1]), theta=float(q[2]),
+            e_x=float(e[0]), e_y=float(e[1]), theta_e=th_e, v=self.last_input[0], omega=self.last_input[1],
+            input_tick=self.last_input_tick, neighbours=self.last_neighbours, candidates=sorted(self.candidates),
+            ref_revision=self.view.revision, loop_period_s=self.loop_period_s, deadline_misses=self.deadline_misses,
+            nbr_age_max_s=self.nbr_age_max_s, dropped=dict(self.dropped), mode=self.view.mode,
+        )
+        self.publisher.put(encode(msg))
+
+    def _law(self, e: np.ndarray, th_e: float, q: np.ndarray, v_d: float, w_d: float,
+             nbrs: list[AgentState]) -> tuple[float, float]:
+        assert self.view is not None
+        view = self.view
+        idx = [s.agent - 1 for s in nbrs]
+        k = len(nbrs)
+        inputs = LocalInputs(
+            theta=np.array([q[2]]),
+            e=e.reshape(1, 2),
+            theta_e=np.array([th_e]),
+            v_d=np.array([v_d]),
+            omega_d=np.array([w_d]),
+            e_nbr=np.array([[s.e_x, s.e_y] for s in nbrs], dtype=float).reshape(1, k, 2),
+            theta_e_nbr=np.array([s.theta_e for s in nbrs], dtype=float).reshape(1, k),
+        )
+        gains = LocalGains(
+            c_e=view.c_e.reshape(1, 2),
+            c_theta=np.array([view.c_theta]),
+            c_sigma=view.pair_sigma[idx].reshape(1, k, 2),
+            c_theta_pair=view.pair_theta[idx].reshape(1, k),
+        )
+        v, w = view.scenario.law(inputs, gains)
+        return float(v[0]), float(w[0])
+
+    def _step(self, k: int, v: float, w: float, nbrs: list[int], dt: float) -> None:
+        assert self.plant is not None
+        self.plant.command(v, w, dt)
+        self.last_input = (v, w)
+        self.last_input_tick = k
+        self.last_neighbours = nbrs
+
+    # ---- lockstep ----
+
+    def _lockstep_required(self) -> set[int]:
+        assert self.view is not None
+        return self.view.potential() & self.alive
+
+    async def _await_tick_states(self, k: int) -> dict[int, AgentState]:
+        while True:
+            got = {}
+            missing = False
+            for j in self._lockstep_required():
+                peer = self.peers.get(j)
+                s = peer.at_tick(k) if peer else None
+                if s is None:
+                    missing = True
+                    break
+                got[j] = s
+            if not missing:
+                return got
+            self.changed.clear()
+            waiter = asyncio.ensure_future(self.changed.wait())
+            stopper = asyncio.ensure_future(self.stop.wait())
+            await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            waiter.cancel()
+            stopper.cancel()
+            if self.stop.is_set():
+                return got
+
+    def _lockstep_neighbours(self, q: np.ndarray, states: dict[int, AgentState]) -> list[int]:
+        assert self.view is not None
+        graph = self.view.scenario.graph
+        if isinstance(graph, RangeGraph):
+            xy = {j: (s.x, s.y) for j, s in states.items()}
+            self.lockstep_edges = range_candidates(
+                (float(q[0]), float(q[1])), xy, self.lockstep_edges, graph.radius_m, graph.hysteresis_m
+            )
+            self.candidates = set(self.lockstep_edges)
+            return sorted(self.lockstep_edges)
+        return sorted(states)
+
+    async def _run_lockstep(self) -> None:
+        while not self.stop.is_set():
+            getter = asyncio.ensure_future(self.ticks.get())
+            stopper = asyncio.ensure_future(self.stop.wait())
+            await asyncio.wait({getter, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            stopper.cancel()
+            if not getter.done():
+                getter.cancel()
+                return
+            tick = getter.result()
+            if self.pending_reference is not None and self.pending_reference.revision <= tick.ref_revision:
+                self._adopt_reference()
+            assert self.view is not None
+            self._apply_perturbations(tick.t, tick.k, tick.perturbations)
+            q, e, th_e, v_d, w_d = self._own_errors(tick.t)
+            self._publish(tick.k, tick.t, q, e, th_e)
+            states = await self._await_tick_states(tick.k)
+            if self.stop.is_set():
+                return
+            nbrs = self._lockstep_neighbours(q, states)
+            v, w = self._law(e, th_e, q, v_d, w_d, [states[j] for j in nbrs])
+            self._step(tick.k, v, w, nbrs, self.view.period_s)
+
+    # ---- realtime ----
+
+    def _realtime_neighbours(self, t: float, q: np.ndarray) -> list[AgentState]:
+        assert self.view is not None
+        fresh: dict[int, AgentState] = {}
+        for j, peer in self.peers.items():
+            s = peer.latest
+            if s is None or j not in self.alive or s.tick < 0:
+                continue
+            if t - s.t <= self.max_age_s:
+                fresh[j] = s
+        graph = self.view.scenario.graph
+        if isinstance(graph, RangeGraph):
+            xy = {j: (s.x, s.y) for j, s in fresh.items()}
+            self.candidates = range_candidates(
+                (float(q[0]), float(q[1])), xy, self.candidates, graph.radius_m, graph.hysteresis_m
+            )
+            chosen = mutual(self.id, self.candidates, {j: s.candidates for j, s in fresh.items()})
+        else:
+            chosen = self.view.potential() & set(fresh)
+            self.candidates = set(chosen)
+        picked = [fresh[j] for j in sorted(chosen)]
+        self.nbr_age_max_s = max((t - s.t for s in picked), default=0.0)
+        return picked
+
+    async def _sleep_until(self, t_mission: float) -> None:
+        delay = self.clock.local_time_of(t_mission) - self.mono()
+        if delay > 0:
+            try:
+                await asyncio.wait_for(self.stop.wait(), timeout=delay)
+            except TimeoutError:
+                pass
+
+    async def _run_realtime(self) -> None:
+        while not self.clock.ready and not self.stop.is_set():
+            self.changed.clear()
+            try:
+                await asyncio.wait_for(self.changed.wait(), timeout=0.5)
+            except TimeoutError:
+                pass
+        if self.stop.is_set():
+            return
+        assert self.view is not None
+        k = max(0, math.ceil(self.clock.now() / self.view.period_s - 1e-9))
+        last_start: float | None = None
+        while not self.stop.is_set():
+            if self.pending_reference is not None:
+                self._adopt_reference()
+            period = self.view.period_s
+            t_k = k * period
+            await self._sleep_until(t_k)
+            if self.stop.is_set():
+                return
+            late = self.clock.now() - t_k
+            if late >= period:  # whole periods lost: the robot kept its last input meanwhile
+                skipped = int(late // period)
+                assert self.plant is not None
+                self.plant.command(*self.last_input, skipped * period)
+                self.deadline_misses += skipped
+                k += skipped
+                t_k = k * period
+            start = self.mono()
+            if last_start is not None:
+                dtp = start - last_start
+                self.loop_period_s = dtp if self.loop_period_s == 0 else 0.9 * self.loop_period_s + 0.1 * dtp
+            last_start = start
+            self._apply_perturbations(t_k, k, [])
+            q, e, th_e, v_d, w_d = self._own_errors(t_k)
+            nbrs = self._realtime_neighbours(t_k, q)
+            v, w = self._law(e, th_e, q, v_d, w_d, nbrs)
+            self.last_input, self.last_input_tick, self.last_neighbours = (v, w), k, [s.agent for s in nbrs]
+            self._publish(k, t_k, q, e, th_e)
+            assert self.plant is not None
+            self.plant.command(v, w, period)
+            if self.clock.now() > t_k + period:
+                self.deadline_misses += 1
+            k += 1
+
+    # ---- main ----
+
+    async def run(self, reference_timeout_s: float = 60.0) -> None:
+        loop = asyncio.get_running_loop()
+        self._refuse_duplicate()
+        self._declare(loop)
+        self.token = self.session.liveliness().declare_token(self.keys.alive(self.id))
+        try:
+            await self._fetch_reference(reference_timeout_s)
+            assert self.view is not None and self.plant is not None
+            q, e, th_e, _, _ = self._own_errors(0.0)
+            self._publish(-1, 0.0, q, e, th_e)  # hello: ready for tick 0
+            if self.view.mode == "lockstep":
+                await self._run_lockstep()
+            else:
+                await self._run_realtime()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        for ent in self._entities:
+            try:
+                ent.undeclare()
+            except Exception:  # already gone with the session
+                pass
+        self._entities.clear()
+        try:
+            self.token.undeclare()
+        except Exception:
+            pass
+
+
+def parse_scenario_json(text: str) -> Scenario:
+    from pydantic import ValidationError
+
+    from swarm.exceptions import ScenarioError
+
+    try:
+        return Scenario.model_validate_json(text)
+    except ValidationError as exc:
+        raise ScenarioError(f"invalid scenario in reference: {exc.errors()[0]['msg']}") from exc
+
+
+def _payload_cb(fn: Callable[[bytes], None]) -> Callable[[Any], None]:
+    return lambda smp: fn(payload_bytes(smp))
+
+
+def _kind_cb(fn: Callable[[str, Any], None]) -> Callable[[Any], None]:
+    return lambda smp: fn(str(smp.key_expr), smp.kind)
+
+
+__all__ = ["Agent", "AgentRefused", "parse_scenario_json"]

@@ -1,0 +1,99 @@
+"""Every Zenoh key expression swarm uses, built in one place.
+
+swarm/<f>/agent/<i>/state         AgentState, put by agent i every tick
+swarm/<f>/agent/<i>/alive         liveliness token of agent i
+swarm/<f>/agent/<i>/cmd/perturb   queryable of agent i: displace the robot (supervisor only)
+swarm/<f>/reference               Reference: queryable (current) and put (on change), by the supervisor
+swarm/<f>/clock                   Clock: mission time, realtime mode
+swarm/<f>/tick                    Tick: lockstep mode, one per tick
+swarm/<f>/control                 Control: stop
+swarm/<f>/metrics                 Metrics: live formation metrics, by the supervisor
+swarm/<f>/events                  Event: perturbation, edges, joins/leaves, drops
+swarm/<f>/cmd/perturb             queryable of the supervisor: `swarm perturb` asks here
+swarm/<f>/cmd/reference           queryable of the supervisor: change the reference or gains
+swarm/<f>/supervisor/alive        liveliness token of the supervisor
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "swarm"
+_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+def check_formation(name: str) -> str:
+    """Formation names become one key chunk: letters, digits, '_', '-', '.' only."""
+    if not _NAME.match(name):
+        raise ValueError(f"formation name {name!r} must use only letters, digits, '_', '-' and '.'")
+    return name
+
+
+class Keys:
+    """Key expressions of one formation."""
+
+    def __init__(self, formation: str) -> None:
+        self.formation = check_formation(formation)
+        self.base = f"{ROOT}/{formation}"
+
+    def state(self, agent: int) -> str:
+        return f"{self.base}/agent/{agent}/state"
+
+    @property
+    def all_states(self) -> str:
+        return f"{self.base}/agent/*/state"
+
+    def alive(self, agent: int) -> str:
+        return f"{self.base}/agent/{agent}/alive"
+
+    @property
+    def all_alive(self) -> str:
+        return f"{self.base}/agent/*/alive"
+
+    def agent_perturb(self, agent: int) -> str:
+        return f"{self.base}/agent/{agent}/cmd/perturb"
+
+    @property
+    def reference(self) -> str:
+        return f"{self.base}/reference"
+
+    @property
+    def clock(self) -> str:
+        return f"{self.base}/clock"
+
+    @property
+    def tick(self) -> str:
+        return f"{self.base}/tick"
+
+    @property
+    def control(self) -> str:
+        return f"{self.base}/control"
+
+    @property
+    def metrics(self) -> str:
+        return f"{self.base}/metrics"
+
+    @property
+    def events(self) -> str:
+        return f"{self.base}/events"
+
+    @property
+    def perturb(self) -> str:
+        return f"{self.base}/cmd/perturb"
+
+    @property
+    def set_reference(self) -> str:
+        return f"{self.base}/cmd/reference"
+
+    @property
+    def supervisor_alive(self) -> str:
+        return f"{self.base}/supervisor/alive"
+
+    def agent_of(self, key: str) -> int | None:
+        """The agent id in an agent key (…/agent/<i>/…), or None."""
+        parts = key.split("/")
+        try:
+            k = parts.index("agent")
+            return int(parts[k + 1])
+        except (ValueError, IndexError):
+            return None

@@ -1,0 +1,178 @@
+"""Wire messages (msgpack via msgspec), schema version 1, and their validating decoders.
+
+Every message carries ``schema``; a decoder drops (and names the reason for) garbage, truncated
+payloads, other schema versions, non-finite numbers and senders outside the formation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, TypeVar
+
+import msgspec
+
+SCHEMA = 1
+
+
+class AgentState(msgspec.Struct, kw_only=True):
+    """Published by agent `agent` at tick `tick` (mission time t): its pose and errors at t,
+    the input (v, omega) it computed for tick `input_tick` from `neighbours`, and its health."""
+
+    schema: int = SCHEMA
+    agent: int
+    seq: int
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+    e_x: float
+    e_y: float
+    theta_e: float
+    v: float = 0.0
+    omega: float = 0.0
+    input_tick: int = -1
+    neighbours: list[int] = []
+    candidates: list[int] = []
+    ref_revision: int = 0
+    loop_period_s: float = 0.0
+    deadline_misses: int = 0
+    nbr_age_max_s: float = 0.0
+    dropped: dict[str, int] = {}
+    mode: str = "lockstep"
+
+
+class Reference(msgspec.Struct, kw_only=True):
+    """The virtual centre and the law: the whole scenario as JSON, with a revision number."""
+
+    schema: int = SCHEMA
+    revision: int
+    scenario_json: str
+    mode: str = "lockstep"
+
+
+class Tick(msgspec.Struct, kw_only=True):
+    """Lockstep: advance to tick k at mission time t; perturbations [agent, dx, dy] apply first."""
+
+    schema: int = SCHEMA
+    k: int
+    t: float
+    perturbations: list[tuple[int, float, float]] = []
+    ref_revision: int = 0
+
+
+class Clock(msgspec.Struct, kw_only=True):
+    """Realtime: the supervisor's mission time when it sent this."""
+
+    schema: int = SCHEMA
+    seq: int
+    t: float
+    ref_revision: int = 0
+
+
+class Control(msgspec.Struct, kw_only=True):
+    schema: int = SCHEMA
+    command: str  # "stop"
+    reason: str = ""
+
+
+class Perturb(msgspec.Struct, kw_only=True):
+    """Displace `agent` by (dx, dy) at its first tick with t >= t_apply (None: next tick)."""
+
+    schema: int = SCHEMA
+    agent: int
+    dx: float
+    dy: float
+    t_apply: float | None = None
+
+
+class PerturbAck(msgspec.Struct, kw_only=True):
+    schema: int = SCHEMA
+    agent: int
+    applied: bool
+    t: float = math.nan
+    tick: int = -1
+    x: float = math.nan
+    y: float = math.nan
+    error: str = ""
+
+
+class Metrics(msgspec.Struct, kw_only=True):
+    schema: int = SCHEMA
+    t: float
+    tick: int
+    alive: list[int]
+    I: float
+    V: float
+    components: int
+    edges: list[tuple[int, int]]
+    e_norm: dict[str, float]
+    loop_period_s: dict[str, float]
+    deadline_misses: dict[str, int]
+    nbr_age_max_s: dict[str, float]
+    dropped: dict[str, int]
+    progress: float = 0.0
+    mode: str = "lockstep"
+
+
+class Event(msgspec.Struct, kw_only=True):
+    schema: int = SCHEMA
+    t: float
+    kind: str
+    agents: list[int] = []
+    detail: dict[str, Any] = {}
+
+
+_encoder = msgspec.msgpack.Encoder()
+T = TypeVar("T", bound=msgspec.Struct)
+
+
+def encode(msg: msgspec.Struct) -> bytes:
+    return _encoder.encode(msg)
+
+
+class Dropped(Exception):
+    """A message was rejected; `reason` is its counter name."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def _all_finite(value: Any) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, list | tuple):
+        return all(_all_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(_all_finite(v) for v in value.values())
+    return True
+
+
+class Decoder:
+    """Decode one message type strictly: raises Dropped(reason) for anything unusable."""
+
+    def __init__(self, kind: type[T]) -> None:
+        self.kind = kind
+        self._dec = msgspec.msgpack.Decoder(kind)
+        self._any = msgspec.msgpack.Decoder()
+
+    def decode(self, payload: bytes) -> Any:
+        try:
+            msg = self._dec.decode(payload)
+        except msgspec.ValidationError as exc:
+            # A well-formed message of another schema version is told apart from garbage.
+            try:
+                raw = self._any.decode(payload)
+            except msgspec.DecodeError:
+                raise Dropped("malformed", str(exc)) from exc
+            if isinstance(raw, dict) and raw.get("schema") not in (None, SCHEMA):
+                raise Dropped("version", f"schema {raw.get('schema')!r}, expected {SCHEMA}") from exc
+            raise Dropped("malformed", str(exc)) from exc
+        except msgspec.DecodeError as exc:
+            raise Dropped("malformed", str(exc)) from exc
+        if msg.schema != SCHEMA:
+            raise Dropped("version", f"schema {msg.schema}, expected {SCHEMA}")
+        if self.kind is not PerturbAck and not all(_all_finite(getattr(msg, f)) for f in msg.__struct_fields__):
+            raise Dropped("non_finite")
+        return msg

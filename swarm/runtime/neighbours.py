@@ -1,0 +1,38 @@
+"""Which neighbours an agent couples with this tick: pure functions, no I/O.
+
+Lockstep: both ends decide an edge from the same pair of published positions (the tick's states)
+and the same history, with the simulator's own range rule, so edges are symmetric at every tick.
+Realtime: an edge counts only when each end lists the other among its range candidates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from swarm.graph import distances, in_range
+
+
+def pair_in_range(
+    own_xy: tuple[float, float], other_xy: tuple[float, float], was_edge: bool, radius_m: float, hysteresis_m: float
+) -> bool:
+    """The simulator's range rule for one pair (same arithmetic as swarm.graph.range_graph)."""
+    d = distances(np.array([own_xy, other_xy]))[0, 1]
+    return bool(in_range(np.array(d), np.array(was_edge), radius_m, hysteresis_m))
+
+
+def range_candidates(
+    own_xy: tuple[float, float],
+    peers_xy: Mapping[int, tuple[float, float]],
+    previous: Iterable[int],
+    radius_m: float,
+    hysteresis_m: float,
+) -> set[int]:
+    prev = set(previous)
+    return {j for j, xy in peers_xy.items() if pair_in_range(own_xy, xy, j in prev, radius_m, hysteresis_m)}
+
+
+def mutual(own: int, own_candidates: Iterable[int], peer_candidates: Mapping[int, Iterable[int]]) -> set[int]:
+    """Candidates that list `own` back."""
+    return {j for j in own_candidates if own in set(peer_candidates.get(j, ()))}
