@@ -60,7 +60,7 @@ async def run(args: argparse.Namespace) -> int:
     try:
         sup = Supervisor(s, mode, session, out, period_s=period, violations=violations,
                          join_timeout_s=pick(args.join_timeout, "SWARM_JOIN_TIMEOUT", 60.0, float))
-        install_stop_handlers(asyncio.get_running_loop(), sup.stop.set)
+        install_stop_handlers(asyncio.get_running_loop(), sup.interrupt)
         summary = await sup.run()
     finally:
         session.close()

@@ -112,6 +112,18 @@ def cmd_compare_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare_run(args: argparse.Namespace) -> int:
+    from swarm.validation import run_against_simulation
+
+    r = run_against_simulation(Path(args.run_dir), args.mode)
+    print(f"{r['scenario']}: recorded run vs {r['against']} simulation over {r['t_end_s']:g} s ({r['samples']} samples)")
+    print(f"  position difference RMS {r['rms_m']:.3e} m, max {r['max_m']:.3e} m")
+    print(f"  final I: run {r['final_I_run']:.4g}, simulation {r['final_I_sim']:.4g}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(r, indent=2) + "\n")
+    return 0
+
+
 def cmd_agent(args: argparse.Namespace) -> int:
     from agents.robot import main
 
@@ -200,6 +212,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float)
     sp.add_argument("--json", help="also write the table as JSON here")
     sp.set_defaults(func=cmd_compare_modes)
+
+    sp = sub.add_parser("compare-run", help="a recorded run against the simulator on the same scenario")
+    sp.add_argument("run_dir")
+    sp.add_argument("--mode", choices=("discrete", "continuous"), default="continuous")
+    sp.add_argument("--json", help="also write the figures as JSON here")
+    sp.set_defaults(func=cmd_compare_run)
 
     from agents.robot import build_parser as agent_parser
     from agents.supervisor import build_parser as supervisor_parser

@@ -95,6 +95,11 @@ class Supervisor:
         self.stopped_reason = "completed"
         self.closed = False
 
+    def interrupt(self) -> None:
+        """Ctrl-C / SIGTERM: stop now; the recording is still written."""
+        self.stopped_reason = "interrupted"
+        self.stop.set()
+
     # ---- references and time ----
 
     def reference_message(self) -> Reference:
@@ -374,8 +379,6 @@ class Supervisor:
                     await self._run_lockstep()
                 else:
                     await self._run_realtime()
-            if self.stop.is_set() and self.stopped_reason == "completed":
-                self.stopped_reason = "interrupted"
         finally:
             self.session.put(self.keys.control, encode(Control(command="stop", reason=self.stopped_reason)))
             summary = self.write()

@@ -1,0 +1,62 @@
+"""Lockstep runs over real Zenoh equal the centralised discrete simulation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm.scenario import load_scenario
+from swarm.sim import simulate
+
+from .harness import run_swarm, trajectory_arrays
+
+
+def lockstep_vs_discrete(tmp_path: Path, name: str, duration: float) -> tuple[float, dict]:
+    out = tmp_path / name
+    proc = run_swarm("launch", name, "--mode", "lockstep", "--duration", str(duration), "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    s = load_scenario(name).replace(duration_s=duration)
+    sim = simulate(s)
+    got = trajectory_arrays(out, s.size)
+    assert got["t"].shape[0] == sim.t.size
+    diff = np.hypot(got["x"] - sim.q[..., 0], got["y"] - sim.q[..., 1])
+    np.testing.assert_allclose(got["v"], sim.v_applied, atol=1e-9)
+    return float(diff.max()), json.loads((out / "summary.json").read_text())
+
+
+def test_thesis_4_3_1_lockstep_equals_discrete_first_5_s(tmp_path: Path) -> None:
+    worst, summary = lockstep_vs_discrete(tmp_path, "thesis-4.3.1", 5.0)
+    assert worst <= 1e-9
+    rt = summary["runtime"]
+    assert rt["samples_missing"] == 0 and all(g == 0 for g in rt["sequence_gaps"].values())
+
+
+@pytest.mark.slow
+def test_thesis_6_4_lockstep_equals_discrete_12_processes(tmp_path: Path) -> None:
+    worst, _ = lockstep_vs_discrete(tmp_path, "thesis-6.4", 1.0)
+    assert worst <= 1e-9
+
+
+def test_range_graph_switches_symmetrically_and_converges(tmp_path: Path) -> None:
+    """The switching demo in lockstep: edges come and go, every edge mutual at every tick, errors shrink."""
+    out = tmp_path / "demo"
+    proc = run_swarm("launch", "--mode", "lockstep", "--duration", "40", "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
+    added = [e for e in events if e["kind"] == "edge-added" and e["t"] > 0]
+    removed = [e for e in events if e["kind"] == "edge-removed"]
+    assert added and removed
+    assert summary["runtime"]["asymmetric_edge_samples"] == 0
+    m = summary["metrics"]
+    assert m["edges_max"] > m["edges_min"]
+    assert max(m["final_e_norm_m"]) < 0.05 and m["I_final"] < 0.01 * m["I_peak"]
+    # And the same switching as the centralised simulator (same range rule, same history).
+    from swarm.demo import switching_demo
+
+    sim = simulate(switching_demo(duration_s=40.0))
+    got = trajectory_arrays(out, 6)
+    assert np.max(np.hypot(got["x"] - sim.q[..., 0], got["y"] - sim.q[..., 1])) <= 1e-9

@@ -1,0 +1,163 @@
+"""Realtime formations over real Zenoh: fidelity, faults, bad input, perturbations on demand."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from swarm.runtime.messages import AgentState, Decoder
+from swarm.validation import run_against_simulation
+
+from .harness import PY, Formation, run_swarm, swarm_cmd, trajectory_arrays
+
+REPO = Path(__file__).resolve().parents[2]
+
+#: thesis-4.4 at 50 Hz against the continuous simulation: measured RMS 2.3 mm, max 3.7 mm over
+#: 30 s (`swarm compare-run`); the test allows 4x that for a loaded machine.
+FIDELITY_RMS_M = 0.01
+FIDELITY_MAX_M = 0.015
+
+
+def test_thesis_4_4_realtime_50hz_tracks_the_continuous_simulation(tmp_path: Path) -> None:
+    out = tmp_path / "rt44"
+    proc = run_swarm("launch", "thesis-4.4", "--mode", "realtime", "--duration", "30", "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = run_against_simulation(out, "continuous")
+    assert r["rms_m"] < FIDELITY_RMS_M and r["max_m"] < FIDELITY_MAX_M, r
+    assert abs(r["final_I_run"] - r["final_I_sim"]) < 0.2 * r["final_I_sim"] + 1e-3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["metrics"]["max_abs_v_m_s"] <= 0.13 and summary["metrics"]["max_abs_omega_rad_s"] <= 1.7
+    assert summary["runtime"]["stopped"] == "completed"
+    for loop in summary["runtime"]["loop"].values():
+        assert abs(loop["period_s"] - 0.02) < 0.002
+    # The perturbation of robot 2 at t = 15 s shows: its tracking error jumps by about 0.14 m.
+    events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
+    assert any(e["kind"] == "perturbation" and e["agents"] == [2] and abs(e["t"] - 15.0) < 0.03 for e in events)
+    got = trajectory_arrays(out, 4) if summary["runtime"]["samples_missing"] == 0 else None
+    if got is not None:
+        k = int(round(15.0 / 0.02))
+        jump = np.hypot(got["e_x"][k, 1] - got["e_x"][k - 1, 1], got["e_y"][k, 1] - got["e_y"][k - 1, 1])
+        assert 0.1 < jump < 0.2
+
+
+def test_agent_refuses_gains_that_are_unstable_at_its_period(tmp_path: Path) -> None:
+    """thesis-4.3.1's nominal gains need dt < 5 ms: at 50 Hz the agent itself refuses to start."""
+    f = Formation(tmp_path, "thesis-4.3.1", "realtime", duration=2.0,
+                  extra=("--join-timeout", "20", "--allow", "sampled-stability"))
+    try:
+        agent = f.start_agent(1)
+        assert agent.wait(30) == 3
+        log = f.log("agent-1")
+        assert "unstable at a 20 ms period" in log and "this robot's own bound" in log, log
+    finally:
+        f.stop()
+    # The launcher refuses before starting anything, naming the condition and the bound.
+    out = run_swarm("launch", "thesis-4.3.1", "--mode", "realtime", "--duration", "1", "--out", str(tmp_path / "r"),
+                    "--quiet")
+    assert out.returncode == 2
+    assert "sampled-stability" in out.stderr and "5.33 ms" in out.stderr
+
+
+class StateWatch:
+    """Subscribes to every agent state of a formation, from the test process."""
+
+    def __init__(self, f: Formation) -> None:
+        self.session = f.session()
+        self.dec = Decoder(AgentState)
+        self.lock = threading.Lock()
+        self.states: list[tuple[float, AgentState]] = []
+        self.sub = self.session.declare_subscriber(f"swarm/{f.formation}/agent/*/state", self._on)
+
+    def _on(self, sample) -> None:  # noqa: ANN001
+        try:
+            s = self.dec.decode(bytes(sample.payload.to_bytes()))
+        except Exception:
+            return
+        with self.lock:
+            self.states.append((time.monotonic(), s))
+
+    def snapshot(self) -> list[AgentState]:
+        with self.lock:
+            return [s for _, s in self.states]
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.session.close()
+
+
+def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Path) -> None:
+    f = Formation(tmp_path, "demo-switching", "realtime", duration=32.0)
+    watch = None
+    try:
+        for i in range(1, 7):
+            f.start_agent(i)
+        watch = StateWatch(f)
+        deadline = time.monotonic() + 30
+        while not any(s.tick > 100 for s in watch.snapshot()):  # running for 2 s
+            assert time.monotonic() < deadline, f.log("supervisor")
+            time.sleep(0.1)
+
+        # swarm perturb, acknowledged to the caller.
+        p = subprocess.run(swarm_cmd("perturb", "--agent", "4", "--dx", "0.5", "--dy", "0", "--formation",
+                                     f.formation, "--connect", f.endpoint), capture_output=True, text=True, timeout=30)
+        assert p.returncode == 0, p.stdout + p.stderr
+        assert "agent 4 displaced by (0.5, 0) m" in p.stdout
+
+        # Garbage, truncated, wrong-version, NaN and unknown-sender messages from another process.
+        g = subprocess.run([PY, "-m", "tests.runtime.garbage", f.endpoint, f.formation, "20"], cwd=REPO,
+                           capture_output=True, text=True, timeout=60)
+        assert g.returncode == 0, g.stderr
+
+        # kill -9 of agent 3: its neighbours drop it within 100 ms.
+        before = watch.snapshot()
+        listed_3 = {s.agent for s in before[-30:] if 3 in s.neighbours}
+        assert listed_3, "agent 3 had no neighbours before the kill"
+        t_kill = max(s.t for s in before)
+        f.procs["agent-3"].send_signal(signal.SIGKILL)
+        f.procs["agent-3"].wait(5)
+        last_pose = next((s.x, s.y, s.theta) for s in reversed(before) if s.agent == 3)
+        time.sleep(1.0)
+        after = [s for s in watch.snapshot() if s.t > t_kill]
+        for a in listed_3:
+            dropped_at = min(s.t for s in after if s.agent == a and 3 not in s.neighbours)
+            assert dropped_at - t_kill <= 0.1 + 0.02, (a, dropped_at - t_kill)
+
+        # A second agent with a running id is refused with a clear message.
+        dup = f.start_agent(2, name="duplicate-2")
+        assert dup.wait(30) == 3
+        assert "agent 2 is already running" in f.log("duplicate-2")
+
+        # Agent 3 restarts where it was and rejoins.
+        f.start_agent(3, "--pose", ",".join(f"{v:.6f}" for v in last_pose), name="agent-3-again")
+        assert f.wait_supervisor(90) == 0, f.log("supervisor")
+        for name, proc in f.procs.items():
+            if name not in ("agent-3", "duplicate-2"):
+                assert proc.wait(20) == 0, (name, f.log(name))
+    finally:
+        if watch is not None:
+            watch.close()
+        f.stop()
+
+    summary = f.summary()
+    events = f.events()
+    kinds = [(e["kind"], e.get("agents")) for e in events]
+    assert ("agent-left", [3]) in kinds and kinds.count(("agent-joined", [3])) == 2
+    assert any(e["kind"] == "perturbation" and e.get("source") == "command" and e["agents"] == [4] for e in events)
+    assert any(e["kind"] == "messages-dropped" for e in events)
+    for agent, counts in summary["runtime"]["dropped_by_agents"].items():
+        if agent in ("2", "5", "3"):
+            continue  # 2 and 5 skip their own key; 3 restarted after the garbage
+        for reason in ("malformed", "version", "non_finite", "unknown_sender"):
+            assert counts.get(reason, 0) >= 20, (agent, counts)
+    # 3 rejoined: others list it again, and the formation re-formed by the end.
+    late = [s for s in watch.snapshot() if s.t > summary["duration_s"] - 2]
+    assert any(3 in s.neighbours for s in late)
+    assert max(summary["metrics"]["final_e_norm_m"]) < 0.1
+    assert summary["metrics"]["I_final"] < 0.05 * summary["metrics"]["I_peak"]
