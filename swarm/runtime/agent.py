@@ -294,7 +294,9 @@ class Agent:
             return
         if not 1 <= self.id <= scenario.size:
             raise AgentRefused(f"agent id {self.id} is outside the formation's robots 1..{scenario.size}")
-        period = self.period_override if msg.mode == "realtime" and self.period_override else scenario.dt_s
+        period = msg.period_s if msg.period_s > 0 else scenario.dt_s
+        if msg.mode == "realtime" and self.period_override:
+            period = self.period_override
         view = FormationView(scenario, msg.revision, self.id - 1, period, msg.mode)
         self._check_stability(view)
         self.view = view

@@ -49,6 +49,7 @@ class Reference(msgspec.Struct, kw_only=True):
     revision: int
     scenario_json: str
     mode: str = "lockstep"
+    period_s: float = 0.0  # lockstep tick or realtime loop period
 
 
 class Tick(msgspec.Struct, kw_only=True):

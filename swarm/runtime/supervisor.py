@@ -103,7 +103,8 @@ class Supervisor:
     # ---- references and time ----
 
     def reference_message(self) -> Reference:
-        return Reference(revision=self.revision, scenario_json=self.scenario.model_dump_json(), mode=self.mode)
+        return Reference(revision=self.revision, scenario_json=self.scenario.model_dump_json(), mode=self.mode,
+                         period_s=self.period_s)
 
     def mission_time(self) -> float:
         if self.t0 is None:
