@@ -55,10 +55,14 @@ async def run(args: argparse.Namespace) -> int:
     session = open_session(conf)
     try:
         agent = Agent(
-            agent_id, formation, session, scenario=scenario,
+            agent_id,
+            formation,
+            session,
+            scenario=scenario,
             max_age_s=pick(args.max_age, "SWARM_MAX_AGE", 0.25, float),
             allow=tuple(args.allow or pick(None, "SWARM_ALLOW", "", str).split()),
-            pose=pose, period_s=pick(args.dt, "SWARM_DT", None, float),
+            pose=pose,
+            period_s=pick(args.dt, "SWARM_DT", None, float),
         )
         install_stop_handlers(asyncio.get_running_loop(), agent.stop.set)
         await agent.run(pick(args.reference_timeout, "SWARM_REFERENCE_TIMEOUT", 60.0, float))

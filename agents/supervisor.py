@@ -58,8 +58,15 @@ async def run(args: argparse.Namespace) -> int:
     conf = session_config(args, [], [DEFAULT_SUPERVISOR_ENDPOINT])
     session = open_session(conf)
     try:
-        sup = Supervisor(s, mode, session, out, period_s=period, violations=violations,
-                         join_timeout_s=pick(args.join_timeout, "SWARM_JOIN_TIMEOUT", 60.0, float))
+        sup = Supervisor(
+            s,
+            mode,
+            session,
+            out,
+            period_s=period,
+            violations=violations,
+            join_timeout_s=pick(args.join_timeout, "SWARM_JOIN_TIMEOUT", 60.0, float),
+        )
         install_stop_handlers(asyncio.get_running_loop(), sup.interrupt)
         summary = await sup.run()
     finally:

@@ -13,7 +13,8 @@ from swarm.exceptions import SwarmError
 
 
 def _scenario_with_options(args: argparse.Namespace) -> Any:
-    from swarm.scenario import LawConfig, load_scenario, parse_graph_option
+    from swarm.laws import LawConfig
+    from swarm.scenario import load_scenario, parse_graph_option
 
     s = load_scenario(args.scenario)
     changes: dict[str, Any] = {}
@@ -30,8 +31,9 @@ def _scenario_with_options(args: argparse.Namespace) -> Any:
             law["alpha"] = law["beta"] = None
         changes["law"] = LawConfig.model_validate(law)
     if getattr(args, "normaliser", None) is not None:
-        changes["law"] = LawConfig.model_validate({**(changes.get("law") or s.law).model_dump(),
-                                                   "normaliser": args.normaliser})
+        changes["law"] = LawConfig.model_validate(
+            {**(changes.get("law") or s.law).model_dump(), "normaliser": args.normaliser}
+        )
     return s.replace(**changes) if changes else s
 
 
@@ -56,8 +58,10 @@ def _table(summary: dict[str, Any]) -> str:
         ("final ||e_i|| [m]", ", ".join(f"{x:.3g}" for x in m["final_e_norm_m"])),
         ("final max ||sigma|| [m]", f"{m['final_sigma_max_m']:.3g}"),
         ("tracking settle [s]", ", ".join(f"from {p['from_s']:g}: {p['settle_s']}" for p in m["tracking_settle"])),
-        ("coordination settle [s]",
-         ", ".join(f"from {p['from_s']:g}: {p['settle_s']}" for p in m["coordination_settle"])),
+        (
+            "coordination settle [s]",
+            ", ".join(f"from {p['from_s']:g}: {p['settle_s']}" for p in m["coordination_settle"]),
+        ),
         ("max |v|, |omega|", f"{m['max_abs_v_m_s']:.4g} m/s, {m['max_abs_omega_rad_s']:.4g} rad/s"),
         ("edges min/max, changes", f"{m['edges_min']}/{m['edges_max']}, {m['edge_changes']}"),
     ]
@@ -65,9 +69,14 @@ def _table(summary: dict[str, Any]) -> str:
         sat = summary["saturation"]
         holds = {k: v for k, v in sat.items() if k.endswith("_holds")}
         rows.append(("saturation bounds hold", ", ".join(f"{k[:-6]}: {v}" for k, v in holds.items())))
-        rows.append(("bounds needed (v, w)", f"{sat.get('4.48_needed_v_bar', sat.get('4.63_needed_v_bar'))}, "
-                     f"printed {sat.get('4.49_needed_omega_bar', sat.get('4.64_needed_omega_bar'))}, "
-                     f"tight {sat['tight_needed_omega_bar']}"))
+        rows.append(
+            (
+                "bounds needed (v, w)",
+                f"{sat.get('4.48_needed_v_bar', sat.get('4.63_needed_v_bar'))}, "
+                f"printed {sat.get('4.49_needed_omega_bar', sat.get('4.64_needed_omega_bar'))}, "
+                f"tight {sat['tight_needed_omega_bar']}",
+            )
+        )
     for v in summary["violations"]:
         rows.append(("allowed violation", f"[{v['condition']}] {v['message']}"))
     width = max(len(k) for k, _ in rows)
@@ -90,9 +99,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from swarm.plots import plot_run
 
         series = run_metrics(run, s)
-        starts = [0.0, *sorted({float(ev["t"]) for ev in run.events if ev["kind"] == "perturbation"})]
-        plot_run(out, run.t, run.q, run.p_d, run.e, {"I": series["I"], "V": series["V"],
-                                                     "edges": edge_counts(run.adjacency)}, starts)
+        starts = [0.0, *sorted({float(str(ev["t"])) for ev in run.events if ev["kind"] == "perturbation"})]
+        plot_run(
+            out,
+            run.t,
+            run.q,
+            run.p_d,
+            run.e,
+            {"I": series["I"], "V": series["V"], "edges": edge_counts(run.adjacency)},
+            starts,
+        )
     print(_table(summary))
     print(f"  results written to {out}/ (trajectory.csv, summary.json, events.jsonl{', *.png' if args.plot else ''})")
     return 0
@@ -116,7 +132,9 @@ def cmd_compare_run(args: argparse.Namespace) -> int:
     from swarm.validation import run_against_simulation
 
     r = run_against_simulation(Path(args.run_dir), args.mode)
-    print(f"{r['scenario']}: recorded run vs {r['against']} simulation over {r['t_end_s']:g} s ({r['samples']} samples)")
+    print(
+        f"{r['scenario']}: recorded run vs {r['against']} simulation over {r['t_end_s']:g} s ({r['samples']} samples)"
+    )
     print(f"  position difference RMS {r['rms_m']:.3e} m, max {r['max_m']:.3e} m")
     print(f"  final I: run {r['final_I_run']:.4g}, simulation {r['final_I_sim']:.4g}")
     if args.json:
@@ -157,8 +175,16 @@ def cmd_launch(args: argparse.Namespace) -> int:
     scenario_file = out / "scenario.input.json"
     scenario_file.write_text(s.model_dump_json(indent=2))
     print(f"swarm launch: {s.name}, {s.size} agents, {mode}, period {period * 1e3:g} ms -> {out}/")
-    result = launch(scenario_file, s, mode=mode, out_dir=out, dt=args.dt, duration=args.duration,
-                    allow=tuple(args.allow or ()), status=not args.quiet)
+    result = launch(
+        scenario_file,
+        s,
+        mode=mode,
+        out_dir=out,
+        dt=args.dt,
+        duration=args.duration,
+        allow=tuple(args.allow or ()),
+        status=not args.quiet,
+    )
     for f in result.failures:
         print(f"swarm launch: {f}", file=sys.stderr)
     if result.summary is not None and "metrics" in result.summary:
@@ -179,8 +205,10 @@ def cmd_perturb(args: argparse.Namespace) -> int:
     if not ack.applied:
         print(f"swarm perturb: not applied: {ack.error}", file=sys.stderr)
         return 1
-    print(f"agent {ack.agent} displaced by ({args.dx:g}, {args.dy:g}) m at t = {ack.t:.3f} s (tick {ack.tick}); "
-          f"now at ({ack.x:.3f}, {ack.y:.3f})")
+    print(
+        f"agent {ack.agent} displaced by ({args.dx:g}, {args.dy:g}) m at t = {ack.t:.3f} s (tick {ack.tick}); "
+        f"now at ({ack.x:.3f}, {ack.y:.3f})"
+    )
     return 0
 
 
@@ -197,11 +225,24 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--dt", type=float, help="tick (discrete) or output grid (continuous) period [s]")
     sp.add_argument("--duration", type=float, help="run length [s]")
     sp.add_argument("--graph", help="none | chain | ring | all-to-all | range:RADIUS[:HYSTERESIS]")
-    sp.add_argument("--law", choices=("tracking-coordination", "angular-synchronisation", "pure-coordination",
-                                      "leader-follower", "saturated", "saturated-pure-coordination"))
+    sp.add_argument(
+        "--law",
+        choices=(
+            "tracking-coordination",
+            "angular-synchronisation",
+            "pure-coordination",
+            "leader-follower",
+            "saturated",
+            "saturated-pure-coordination",
+        ),
+    )
     sp.add_argument("--normaliser", choices=("thesis", "per-edge"), help="saturated laws' coupling normaliser")
-    sp.add_argument("--allow", nargs="*", metavar="CONDITION",
-                    help="run although these conditions fail (ids as printed; 'all' for every one)")
+    sp.add_argument(
+        "--allow",
+        nargs="*",
+        metavar="CONDITION",
+        help="run although these conditions fail (ids as printed; 'all' for every one)",
+    )
     sp.add_argument("--out", default="runs/latest", help="results directory (default: runs/latest)")
     sp.add_argument("--plot", action="store_true", help="also write thesis-style PNG figures")
     sp.set_defaults(func=cmd_simulate)
@@ -246,8 +287,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--dx", type=float, required=True, help="[m]")
     sp.add_argument("--dy", type=float, required=True, help="[m]")
     sp.add_argument("--formation", default="demo", help="formation name (default: demo)")
-    sp.add_argument("--connect", action="append", metavar="ENDPOINT",
-                    help="endpoint of the formation's network (default tcp/127.0.0.1:7447)")
+    sp.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="endpoint of the formation's network (default tcp/127.0.0.1:7447)",
+    )
     sp.add_argument("--zenoh-config")
     sp.add_argument("--timeout", type=float, default=10.0)
     sp.set_defaults(func=cmd_perturb)

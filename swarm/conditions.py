@@ -9,7 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
 from swarm.exceptions import ConditionError
 from swarm.geometry import FloatArray
@@ -22,12 +25,12 @@ from swarm.stability import StabilityLimit, formation_stability_limit
 CONDITIONS: dict[str, str] = {
     "positive-gains": "c_i^theta > 0, C_i^e > 0 (tracking laws), C_ij^sigma > 0 on every edge",
     "symmetric-gains": "C_ij^sigma = C_ji^sigma on every edge (Theorems 4.2.1, 4.2.4, 4.2.8)",
-    "angular-sync-gains": "c_ij^theta > 0, and c_i^theta > sum_j (c_ij^theta + c_ji^theta)/2 if asymmetric (Cor. 4.2.3)",
+    "angular-sync-gains": "c_ij^theta > 0; c_i^theta > sum_j (c_ij^theta + c_ji^theta)/2 if asymmetric (Cor. 4.2.3)",
     "connected-graph": "the communication graph is connected (Theorem 4.2.7, leader-follower)",
     "feedforward-speed": "v_i^d bounded away from zero (all Chapter 4 theorems)",
     "4.48": "v_bar >= v* + alpha_bar (resp. (4.63))",
     "4.49": "omega_bar >= omega* + beta_bar + 2 v* (sum of square roots of gains), as printed (resp. (4.64))",
-    "tight-4.49": "omega_bar >= omega* + beta_bar + v* (sqrt(max c^e) + sqrt(sum_j max c_ij^sigma)) / 2 (swarm's bound)",
+    "tight-4.49": "omega_bar >= omega* + beta_bar + v* (sqrt(max c^e) + sqrt(sum_j max c_ij^sigma)) / 2 (swarm)",
     "sampled-stability": "dt < 2 / lambda_max of the zero-order-hold loop (NOTES §1)",
 }
 
@@ -120,7 +123,7 @@ def check(s: Scenario) -> list[Violation]:
     law = s.law
     edges = complete_graph(s.size) if g.adjacency is None else g.adjacency
 
-    def ids(mask: FloatArray) -> str:
+    def ids(mask: NDArray[Any]) -> str:
         return ", ".join(str(int(i) + 1) for i in np.flatnonzero(mask))
 
     if not law.saturated and np.any(g.c_theta <= 0):
@@ -132,18 +135,31 @@ def check(s: Scenario) -> list[Violation]:
             need[s.gains.leader - 1] = True
         bad = need & np.any(g.c_e <= 0, axis=1)
         if bad.any():
-            out.append(Violation("positive-gains", f"c_e = (c^xe, c^ye) must be > 0; robots {ids(bad)} have "
-                                 f"{g.c_e[bad].tolist()}"))
+            out.append(
+                Violation(
+                    "positive-gains", f"c_e = (c^xe, c^ye) must be > 0; robots {ids(bad)} have {g.c_e[bad].tolist()}"
+                )
+            )
     if s.graph.kind != "range":
         on_edge = g.pair_sigma[edges]
         if on_edge.size and np.any(on_edge <= 0):
-            out.append(Violation("positive-gains", "c_sigma must be > 0 on every edge; "
-                                 f"edges with a zero or negative gain: {_bad_edges(g.pair_sigma, edges)}"))
+            out.append(
+                Violation(
+                    "positive-gains",
+                    "c_sigma must be > 0 on every edge; "
+                    f"edges with a zero or negative gain: {_bad_edges(g.pair_sigma, edges)}",
+                )
+            )
     asym = edges & np.any(g.pair_sigma != np.transpose(g.pair_sigma, (1, 0, 2)), axis=2)
     if asym.any():
         i, j = np.argwhere(np.triu(asym))[0]
-        out.append(Violation("symmetric-gains", f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
-                             f"{g.pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {g.pair_sigma[j, i].tolist()}"))
+        out.append(
+            Violation(
+                "symmetric-gains",
+                f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
+                f"{g.pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {g.pair_sigma[j, i].tolist()}",
+            )
+        )
     if law.name == "angular-synchronisation":
         pt = g.pair_theta
         if np.any(pt[edges] <= 0):
@@ -152,27 +168,46 @@ def check(s: Scenario) -> list[Violation]:
             need_theta = 0.5 * (pt + pt.T).sum(axis=1)
             bad = g.c_theta <= need_theta
             if bad.any():
-                out.append(Violation("angular-sync-gains", f"asymmetric c_ij^theta needs c_i^theta > {need_theta[bad]}"
-                                     f" for robots {ids(bad)}"))
-    if law.name == "leader-follower" and not isinstance(s.graph, RangeGraph) and g.adjacency is not None \
-            and not is_connected(g.adjacency):
+                out.append(
+                    Violation(
+                        "angular-sync-gains",
+                        f"asymmetric c_ij^theta needs c_i^theta > {need_theta[bad]} for robots {ids(bad)}",
+                    )
+                )
+    if (
+        law.name == "leader-follower"
+        and not isinstance(s.graph, RangeGraph)
+        and g.adjacency is not None
+        and not is_connected(g.adjacency)
+    ):
         out.append(Violation("connected-graph", "leader-follower (Theorem 4.2.7) needs a connected graph"))
     _, _, v_min = feedforward_extremes(s)
     slow = v_min < MIN_FEEDFORWARD_SPEED
     if slow.any():
-        out.append(Violation("feedforward-speed", f"|v_i^d| drops to {v_min[slow].min():.2e} m/s (< "
-                             f"{MIN_FEEDFORWARD_SPEED}) for robots {ids(slow)}: the theorems need it bounded away from 0"))
+        out.append(
+            Violation(
+                "feedforward-speed",
+                f"|v_i^d| drops to {v_min[slow].min():.2e} m/s (< "
+                f"{MIN_FEEDFORWARD_SPEED}) for robots {ids(slow)}: the theorems need it bounded "
+                "away from 0",
+            )
+        )
     if law.saturated:
         out.extend(_saturation_violations(s))
     lim = stability_limit(s)
     if s.dt_s >= lim.dt_max_s:
-        out.append(Violation("sampled-stability", f"dt = {s.dt_s * 1e3:.3g} ms is not below the sampled-data limit "
-                             f"{lim.dt_max_s * 1e3:.3g} ms (2/lambda_max, lambda_max = {lim.lambda_max:.4g} on the "
-                             f"{lim.channel} channel): use a smaller --dt, smaller gains, or the saturated law"))
+        out.append(
+            Violation(
+                "sampled-stability",
+                f"dt = {s.dt_s * 1e3:.3g} ms is not below the sampled-data limit "
+                f"{lim.dt_max_s * 1e3:.3g} ms (2/lambda_max, lambda_max = {lim.lambda_max:.4g} on the "
+                f"{lim.channel} channel): use a smaller --dt, smaller gains, or the saturated law",
+            )
+        )
     return out
 
 
-def _bad_edges(pair_sigma: FloatArray, edges: FloatArray) -> str:
+def _bad_edges(pair_sigma: FloatArray, edges: NDArray[Any]) -> str:
     bad = edges & np.any(pair_sigma <= 0, axis=2)
     return ", ".join(f"{i + 1}-{j + 1}" for i, j in np.argwhere(np.triu(bad)))
 
@@ -191,8 +226,9 @@ def _saturation_violations(s: Scenario) -> list[Violation]:
     for cid, label, bound, needed, what in checks:
         if math.isfinite(bound) and np.any(needed > bound):
             worst = int(np.argmax(needed))
-            out.append(Violation(cid, f"({label}) fails: {what} = {bound:g} but robot {worst + 1} needs "
-                                 f"{needed[worst]:.4g}"))
+            out.append(
+                Violation(cid, f"({label}) fails: {what} = {bound:g} but robot {worst + 1} needs {needed[worst]:.4g}")
+            )
     return out
 
 

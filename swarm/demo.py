@@ -31,17 +31,27 @@ def switching_demo(n: int = 6, duration_s: float = 40.0, seed: int = 7) -> Scena
         robots.append({"id": i + 1, "initial": [round(x, 3), round(y, 3), round(rng.uniform(-1.0, 1.0), 3)]})
     data: dict[str, Any] = {
         "name": "demo-switching" if n == 6 else f"demo-switching-{n}",
-        "description": f"{n} robots breathing in a polygon on a circle; range graph switches; robot 1 displaced at 20 s",
+        "description": f"{n} robots breathing in a polygon on a circle; the range graph switches; "
+        "robot 1 displaced at 20 s",
         "formation": "demo",
         "duration_s": duration_s,
         "dt_s": 0.02,
         "law": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.3}, "beta": {"kind": "tanh", "bound": 0.8}},
         "limits": {"v_max_m_s": 1.0, "omega_max_rad_s": 2.5},
         "reference": {
-            "trajectory": {"kind": "circle", "centre": [0.0, 0.0], "radius_m": 2.5, "rate_rad_s": 0.1,
-                           "phase_rad": -math.pi / 2},
-            "shape": {"kind": "sinusoidal", "offsets_m": [[r0 * ux, r0 * uy] for ux, uy in unit],
-                      "amplitudes_m": [[amp * ux, amp * uy] for ux, uy in unit], "frequency_rad_s": 0.25},
+            "trajectory": {
+                "kind": "circle",
+                "centre": [0.0, 0.0],
+                "radius_m": 2.5,
+                "rate_rad_s": 0.1,
+                "phase_rad": -math.pi / 2,
+            },
+            "shape": {
+                "kind": "sinusoidal",
+                "offsets_m": [[r0 * ux, r0 * uy] for ux, uy in unit],
+                "amplitudes_m": [[amp * ux, amp * uy] for ux, uy in unit],
+                "frequency_rad_s": 0.25,
+            },
         },
         "robots": robots,
         "gains": {"c_e": [1.0, 2.0], "c_sigma": [1.0, 2.0]},

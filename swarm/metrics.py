@@ -26,9 +26,7 @@ def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
     return np.sum((dp - dl) ** 2, axis=(-1, -2))
 
 
-def lyapunov(
-    law: LawConfig, e: FloatArray, theta_e: FloatArray, c_e: FloatArray, pair_sigma: FloatArray
-) -> FloatArray:
+def lyapunov(law: LawConfig, e: FloatArray, theta_e: FloatArray, c_e: FloatArray, pair_sigma: FloatArray) -> FloatArray:
     """V for the law's theorem, at every sample.
 
     e (..., N, 2), theta_e (..., N), c_e (N, 2), pair_sigma (..., N, N, 2) with zeros off the graph.

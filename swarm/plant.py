@@ -19,9 +19,9 @@ class ActuatorLimits:
     omega_max_rad_s: float = float("inf")
 
     def apply(self, v: ArrayLike, omega: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        v = np.clip(np.asarray(v, dtype=float), -self.v_max_m_s, self.v_max_m_s)
-        w = np.clip(np.asarray(omega, dtype=float), -self.omega_max_rad_s, self.omega_max_rad_s)
-        return v, w
+        v_out: FloatArray = np.clip(np.asarray(v, dtype=float), -self.v_max_m_s, self.v_max_m_s)
+        w_out: FloatArray = np.clip(np.asarray(omega, dtype=float), -self.omega_max_rad_s, self.omega_max_rad_s)
+        return v_out, w_out
 
 
 #: The E-Puck's limits used in the thesis's experiments (Section 4.4, Appendix D).

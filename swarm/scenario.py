@@ -284,14 +284,15 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         try:
             return Scenario.model_validate_json(path.read_text())
         except ValidationError as exc:
-            raise ScenarioError(f"{path}: invalid scenario: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}") from exc
+            err = exc.errors()[0]
+            raise ScenarioError(f"{path}: invalid scenario: {err['loc']}: {err['msg']}") from exc
     return parse_scenario(path.read_text(), str(path))
 
 
 def parse_graph_option(text: str) -> FixedGraph | RangeGraph:
     """--graph none|chain|ring|all-to-all|range:RADIUS[:HYSTERESIS]."""
     if text in ("none", "chain", "ring", "all-to-all"):
-        return FixedGraph(kind=text)  # type: ignore[arg-type]
+        return FixedGraph.model_validate({"kind": text})
     if text.startswith("range:"):
         parts = text.split(":")[1:]
         try:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from swarm.geometry import FloatArray, perp, rotate, rotate_inverse, wrap_angle
 from swarm.reference.shape import ConstantShape, SinusoidalShape
@@ -30,7 +31,7 @@ class DesiredStates:
 def desired_states(
     trajectory: Circle | Line | Sinusoid | Piecewise,
     shape: ConstantShape | SinusoidalShape,
-    t: FloatArray,
+    t: ArrayLike,
     heading: HeadingMode = "forward",
 ) -> DesiredStates:
     """Desired states (4.2) with feedforward inputs (3.4), evaluated analytically.

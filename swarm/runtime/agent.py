@@ -157,7 +157,7 @@ class Agent:
     def _drop(self, reason: str) -> None:
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
-    def _decode(self, kind: type, payload: bytes) -> Any:
+    def _decode(self, kind: Any, payload: bytes) -> Any:
         try:
             return self._decoders[kind].decode(payload)
         except Dropped as exc:
@@ -237,9 +237,7 @@ class Agent:
         on_clock = bridge.wrap(self._on_clock)
         self._entities += [
             s.declare_subscriber(k.all_states, lambda smp: on_state(str(smp.key_expr), payload_bytes(smp))),
-            s.liveliness().declare_subscriber(
-                k.all_alive, _kind_cb(bridge.wrap(self._on_alive)), history=True
-            ),
+            s.liveliness().declare_subscriber(k.all_alive, _kind_cb(bridge.wrap(self._on_alive)), history=True),
             s.declare_subscriber(k.reference, _payload_cb(bridge.wrap(self._on_reference))),
             s.declare_subscriber(k.tick, _payload_cb(bridge.wrap(self._on_tick))),
             s.declare_subscriber(k.clock, lambda smp: on_clock(payload_bytes(smp), self.mono())),
@@ -322,7 +320,8 @@ class Agent:
         if view.period_s >= lim.dt_max_s:
             whole = stability_limit(view.scenario)
             raise AgentRefused(
-                f"agent {self.id}: law {law.name} with these gains is unstable at a {view.period_s * 1e3:.3g} ms period: "
+                f"agent {self.id}: law {law.name} with these gains is unstable at a "
+                f"{view.period_s * 1e3:.3g} ms period: "
                 f"this robot's own bound (gains and {len(nbrs)} neighbours) is {lim.dt_max_s * 1e3:.3g} ms "
                 f"(the formation's is {whole.dt_max_s * 1e3:.3g} ms). Use a shorter period (--dt), gains that fit "
                 f"the rate, or the saturated law; --allow sampled-stability runs it anyway"
@@ -366,16 +365,33 @@ class Agent:
         assert self.view is not None
         self.seq += 1
         msg = AgentState(
-            agent=self.id, seq=self.seq, tick=k, t=t, x=float(q[0]), y=float(q[1]), theta=float(q[2]),
-            e_x=float(e[0]), e_y=float(e[1]), theta_e=th_e, v=self.last_input[0], omega=self.last_input[1],
-            input_tick=self.last_input_tick, neighbours=self.last_neighbours, candidates=sorted(self.candidates),
-            ref_revision=self.view.revision, loop_period_s=self.loop_period_s, deadline_misses=self.deadline_misses,
-            nbr_age_max_s=self.nbr_age_max_s, dropped=dict(self.dropped), mode=self.view.mode,
+            agent=self.id,
+            seq=self.seq,
+            tick=k,
+            t=t,
+            x=float(q[0]),
+            y=float(q[1]),
+            theta=float(q[2]),
+            e_x=float(e[0]),
+            e_y=float(e[1]),
+            theta_e=th_e,
+            v=self.last_input[0],
+            omega=self.last_input[1],
+            input_tick=self.last_input_tick,
+            neighbours=self.last_neighbours,
+            candidates=sorted(self.candidates),
+            ref_revision=self.view.revision,
+            loop_period_s=self.loop_period_s,
+            deadline_misses=self.deadline_misses,
+            nbr_age_max_s=self.nbr_age_max_s,
+            dropped=dict(self.dropped),
+            mode=self.view.mode,
         )
         self.publisher.put(encode(msg))
 
-    def _law(self, e: np.ndarray, th_e: float, q: np.ndarray, v_d: float, w_d: float,
-             nbrs: list[AgentState]) -> tuple[float, float]:
+    def _law(
+        self, e: np.ndarray, th_e: float, q: np.ndarray, v_d: float, w_d: float, nbrs: list[AgentState]
+    ) -> tuple[float, float]:
         assert self.view is not None
         view = self.view
         idx = [s.agent - 1 for s in nbrs]

@@ -81,8 +81,10 @@ class StatusBoard:
             return f"[{wall_s:6.1f} s] waiting for {n} agents to join..."
         bar_w = 30
         filled = int(bar_w * m.progress)
-        head = (f"[{wall_s:6.1f} s] t = {m.t:7.2f} s  alive {len(m.alive)}/{n}  edges {len(m.edges)}  "
-                f"components {m.components}  I = {m.I:.3g}  V = {m.V:.3g}")
+        head = (
+            f"[{wall_s:6.1f} s] t = {m.t:7.2f} s  alive {len(m.alive)}/{n}  edges {len(m.edges)}  "
+            f"components {m.components}  I = {m.I:.3g}  V = {m.V:.3g}"
+        )
         if mode == "lockstep":
             head += f"\n  [{'#' * filled}{'.' * (bar_w - filled)}] {100 * m.progress:5.1f}%"
         rows = ["  agent  |e| [m]    loop [Hz]  misses  nbr age [ms]"]
@@ -91,8 +93,10 @@ class StatusBoard:
             period = m.loop_period_s.get(key, 0.0)
             rate = f"{1 / period:9.1f}" if period > 0 else "        -"
             status = "" if a in m.alive else "  (down)"
-            rows.append(f"  {a:5d}  {m.e_norm.get(key, float('nan')):9.4f}  {rate}  "
-                        f"{m.deadline_misses.get(key, 0):6d}  {1e3 * m.nbr_age_max_s.get(key, 0.0):12.1f}{status}")
+            rows.append(
+                f"  {a:5d}  {m.e_norm.get(key, float('nan')):9.4f}  {rate}  "
+                f"{m.deadline_misses.get(key, 0):6d}  {1e3 * m.nbr_age_max_s.get(key, 0.0):12.1f}{status}"
+            )
         if m.dropped:
             rows.append(f"  dropped messages: {m.dropped}")
         return head + "\n" + "\n".join(rows)
@@ -123,8 +127,20 @@ def launch(
     py = sys.executable
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     common = ["--formation", scenario.formation]
-    sup_cmd = [py, "-m", "agents.supervisor", str(scenario_path), "--mode", mode, "--out", str(out_dir),
-               "--listen", endpoint, *common, *extra_supervisor_args]
+    sup_cmd = [
+        py,
+        "-m",
+        "agents.supervisor",
+        str(scenario_path),
+        "--mode",
+        mode,
+        "--out",
+        str(out_dir),
+        "--listen",
+        endpoint,
+        *common,
+        *extra_supervisor_args,
+    ]
     if dt is not None:
         sup_cmd += ["--dt", str(dt)]
     if duration is not None:
@@ -153,8 +169,18 @@ def launch(
         supervisor = start("supervisor", sup_cmd)
         time.sleep(0.3)
         for i in agents or list(range(1, scenario.size + 1)):
-            cmd = [py, "-m", "agents.robot", str(scenario_path), "--id", str(i), "--connect", endpoint, *common,
-                   *extra_agent_args]
+            cmd = [
+                py,
+                "-m",
+                "agents.robot",
+                str(scenario_path),
+                "--id",
+                str(i),
+                "--connect",
+                endpoint,
+                *common,
+                *extra_agent_args,
+            ]
             if allow:
                 cmd += ["--allow", *allow]
             start(f"agent-{i}", cmd)
@@ -186,8 +212,9 @@ def launch(
             session.close()
         for s, h in old.items():
             signal.signal(s, h)
-    failures = [f"{c.name} exited with {c.proc.returncode} (log: {logs / (c.name + '.log')})"
-                for c in children if c.failed]
+    failures = [
+        f"{c.name} exited with {c.proc.returncode} (log: {logs / (c.name + '.log')})" for c in children if c.failed
+    ]
     summary_path = out_dir / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
     rc = 1 if failures else (130 if stop_requested.is_set() else 0)

@@ -160,7 +160,7 @@ class Decoder:
 
     def decode(self, payload: bytes) -> Any:
         try:
-            msg = self._dec.decode(payload)
+            msg: Any = self._dec.decode(payload)
         except msgspec.ValidationError as exc:
             # A well-formed message of another schema version is told apart from garbage.
             try:

@@ -98,8 +98,11 @@ class Recorder:
         sub = np.ix_(idx, idx)
         i_val = float(formation_index(self.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
         pairs = formation_gains_on(self._gains, adj).c_sigma
-        v_val = float(lyapunov(self.scenario.law, self.e[k, idx], self.theta_e[k, idx], self._gains.c_e[idx],
-                               pairs[sub])) if idx.size else 0.0
+        v_val = (
+            float(lyapunov(self.scenario.law, self.e[k, idx], self.theta_e[k, idx], self._gains.c_e[idx], pairs[sub]))
+            if idx.size
+            else 0.0
+        )
         comps = len(connected_components(adj[sub])) if idx.size else 0
         return {
             "t": k * self.period_s,
@@ -127,11 +130,23 @@ class Recorder:
         v = _ffill(self.v[: last + 1])
         w = _ffill(self.omega[: last + 1])
         adj = np.stack([self.mutual(k) for k in range(last + 1)])
-        t = np.arange(last + 1) * self.period_s
+        t = np.asarray(np.arange(last + 1) * self.period_s, dtype=np.float64)
         p_d = q[..., :2] + e
         theta_d = wrap_angle(q[..., 2] + th_e)
-        run = Run(t=t, q=q, p_d=p_d, theta_d=theta_d, e=e, theta_e=th_e, v=v, omega=w, v_applied=v,
-                  omega_applied=w, adjacency=adj, events=list(self.events))
+        run = Run(
+            t=t,
+            q=q,
+            p_d=p_d,
+            theta_d=theta_d,
+            e=e,
+            theta_e=th_e,
+            v=v,
+            omega=w,
+            v_applied=v,
+            omega_applied=w,
+            adjacency=adj,
+            events=list(self.events),
+        )
         return run, present
 
 

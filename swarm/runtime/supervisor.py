@@ -94,6 +94,7 @@ class Supervisor:
         self._reported_drops: dict[int, int] = {}
         self.stopped_reason = "completed"
         self.closed = False
+        self._tasks: set[asyncio.Future[None]] = set()
 
     def interrupt(self) -> None:
         """Ctrl-C / SIGTERM: stop now; the recording is still written."""
@@ -103,8 +104,12 @@ class Supervisor:
     # ---- references and time ----
 
     def reference_message(self) -> Reference:
-        return Reference(revision=self.revision, scenario_json=self.scenario.model_dump_json(), mode=self.mode,
-                         period_s=self.period_s)
+        return Reference(
+            revision=self.revision,
+            scenario_json=self.scenario.model_dump_json(),
+            mode=self.mode,
+            period_s=self.period_s,
+        )
 
     def mission_time(self) -> float:
         if self.t0 is None:
@@ -167,7 +172,9 @@ class Supervisor:
         query.drop()
 
     def _on_perturb_query(self, query: Any, payload: bytes) -> None:
-        asyncio.ensure_future(self._perturb_on_demand(query, payload))
+        task = asyncio.ensure_future(self._perturb_on_demand(query, payload))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     def _on_set_reference(self, query: Any, payload: bytes) -> None:
         from swarm.runtime.agent import parse_scenario_json
@@ -180,8 +187,9 @@ class Supervisor:
             query.reply_err(json.dumps({"ok": False, "error": str(exc)}).encode())
             query.drop()
             return
-        self.scenario = new.model_copy(update={"formation": self.scenario.formation,
-                                               "duration_s": self.scenario.duration_s})
+        self.scenario = new.model_copy(
+            update={"formation": self.scenario.formation, "duration_s": self.scenario.duration_s}
+        )
         self.revision += 1
         self.reference_pub.put(encode(self.reference_message()))
         self._event("reference-changed", [], revision=self.revision)
@@ -233,8 +241,9 @@ class Supervisor:
         self.clock_pub = s.declare_publisher(k.clock)
         self._entities += [
             s.declare_subscriber(k.all_states, lambda smp: on_state(str(smp.key_expr), payload_bytes(smp))),
-            s.liveliness().declare_subscriber(k.all_alive, lambda smp: on_alive(str(smp.key_expr), smp.kind),
-                                              history=True),
+            s.liveliness().declare_subscriber(
+                k.all_alive, lambda smp: on_alive(str(smp.key_expr), smp.kind), history=True
+            ),
             s.declare_queryable(k.reference, self._on_reference_query),
             s.declare_queryable(k.perturb, lambda q: on_perturb(q, _query_payload(q))),
             s.declare_queryable(k.set_reference, lambda q: on_set_ref(q, _query_payload(q))),
@@ -277,10 +286,22 @@ class Supervisor:
             for reason, n in s.dropped.items():
                 dropped[reason] = dropped.get(reason, 0) + n
         total = max(1, self.recorder.steps - 1)
-        m = Metrics(t=snap["t"], tick=k, alive=sorted(self.alive), I=snap["I"], V=snap["V"],
-                    components=snap["components"], edges=snap["edges"], e_norm=snap["e_norm"],
-                    loop_period_s=loop, deadline_misses=misses, nbr_age_max_s=ages, dropped=dropped,
-                    progress=min(1.0, k / total), mode=self.mode)
+        m = Metrics(
+            t=snap["t"],
+            tick=k,
+            alive=sorted(self.alive),
+            I=snap["I"],
+            V=snap["V"],
+            components=snap["components"],
+            edges=snap["edges"],
+            e_norm=snap["e_norm"],
+            loop_period_s=loop,
+            deadline_misses=misses,
+            nbr_age_max_s=ages,
+            dropped=dropped,
+            progress=min(1.0, k / total),
+            mode=self.mode,
+        )
         self._put(self.metrics_pub, m)
 
     def _publish_edge_events(self, events: list[dict[str, Any]]) -> None:
@@ -288,6 +309,9 @@ class Supervisor:
             self._put(self.events_pub, Event(t=ev["t"], kind=ev["kind"], agents=ev["agents"]))
 
     # ---- lockstep ----
+
+    def _tick_complete(self, k: int) -> Callable[[], bool]:
+        return lambda: self.alive <= self._tick_states.get(k, set())
 
     async def _run_lockstep(self) -> None:
         steps = self.recorder.steps - 1
@@ -305,7 +329,7 @@ class Supervisor:
             self.tick_pub.put(encode(Tick(k=k, t=t, perturbations=perturbations, ref_revision=self.revision)))
             for agent, dx, dy in perturbations:
                 self._event("perturbation", [agent], t=t, dx_m=dx, dy_m=dy, source="schedule")
-            await self._wait(lambda k=k: self.alive <= self._tick_states.get(k, set()))
+            await self._wait(self._tick_complete(k))
             self._tick_states.pop(k - 2, None)
             if k >= 1:
                 self._publish_edge_events(self.recorder.complete(k - 1))
@@ -390,8 +414,11 @@ class Supervisor:
         """Write the results (also after an interruption): trajectory.csv, summary.json, events.jsonl."""
         if self.recorder.last_tick.max() < 0:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            summary = {"scenario": self.scenario.name, "mode": self.mode,
-                       "runtime": {"stopped": self.stopped_reason, "ticks_recorded": 0}}
+            summary = {
+                "scenario": self.scenario.name,
+                "mode": self.mode,
+                "runtime": {"stopped": self.stopped_reason, "ticks_recorded": 0},
+            }
             (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             return summary
         run, present = self.recorder.to_run()
@@ -406,8 +433,10 @@ class Supervisor:
             "asymmetric_edge_samples": self.recorder.asymmetric_samples(),
             "dropped_by_agents": {str(a): d for a, d in sorted(self.recorder.dropped.items())},
             "dropped_by_supervisor": dict(self.dropped),
-            "loop": {str(a): {"period_s": p, "deadline_misses": m, "nbr_age_max_s": g}
-                     for a, (p, m, g) in sorted(self.recorder.loop.items())},
+            "loop": {
+                str(a): {"period_s": p, "deadline_misses": m, "nbr_age_max_s": g}
+                for a, (p, m, g) in sorted(self.recorder.loop.items())
+            },
         }
         write_results(run, self.scenario, summary, self.out_dir, present=present)
         return summary
@@ -426,14 +455,16 @@ def _query_payload(query: Any) -> bytes:
     return bytes(query.payload.to_bytes()) if query.payload is not None else b""
 
 
-def perturb(session: zenoh.Session, formation: str, agent: int, dx: float, dy: float,
-            timeout_s: float = 10.0) -> PerturbAck:
+def perturb(
+    session: zenoh.Session, formation: str, agent: int, dx: float, dy: float, timeout_s: float = 10.0
+) -> PerturbAck:
     """Ask the supervisor to displace a robot now; returns the agent's acknowledgement."""
     keys = Keys(formation)
     dec = Decoder(PerturbAck)
     for reply in session.get(keys.perturb, payload=encode(Perturb(agent=agent, dx=dx, dy=dy)), timeout=timeout_s):
         if reply.ok is not None:
-            return dec.decode(bytes(reply.ok.payload.to_bytes()))  # type: ignore[no-any-return]
+            ack: PerturbAck = dec.decode(bytes(reply.ok.payload.to_bytes()))
+            return ack
     return PerturbAck(agent=agent, applied=False, error=f"no supervisor of formation {formation!r} answered")
 
 

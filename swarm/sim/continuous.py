@@ -45,8 +45,11 @@ def simulate_continuous(scenario: Scenario) -> Run:
     for p in scenario.perturbations:
         perturb_at.setdefault(tick_of(p.t_s, dt), []).append((p.agent - 1, p.dx_m, p.dy_m))
     restart = set(range(steps + 1)) if isinstance(graph, RangeGraph) else {0, *perturb_at}
-    stops = sorted({float(times[k]) for k in restart if k <= steps} | {float(times[-1])}
-                   | {b for b in ref.trajectory.breakpoints(float(times[-1])) if 0 < b < times[-1]})
+    stops = sorted(
+        {float(times[k]) for k in restart if k <= steps}
+        | {float(times[-1])}
+        | {b for b in ref.trajectory.breakpoints(float(times[-1])) if 0 < b < times[-1]}
+    )
 
     run = Run.allocate(steps + 1, n)
     x = scenario.initial_states.ravel().copy()
@@ -74,8 +77,7 @@ def simulate_continuous(scenario: Scenario) -> Run:
         if tb is None:
             break
         grid = times[(times > ta + 1e-12) & (times < tb - 1e-12)]
-        sol = solve_ivp(rhs, (ta, tb), x, method="DOP853", t_eval=[*grid, tb], rtol=RTOL, atol=ATOL,
-                        args=(adjacency,))
+        sol = solve_ivp(rhs, (ta, tb), x, method="DOP853", t_eval=[*grid, tb], rtol=RTOL, atol=ATOL, args=(adjacency,))
         if not sol.success:
             raise RuntimeError(f"continuous integration failed on [{ta}, {tb}]: {sol.message}")
         for tk, xk in zip(sol.t, sol.y.T, strict=True):

@@ -75,11 +75,21 @@ def test_angular_sync_without_pair_gains_is_the_tracking_law(problem) -> None:
 def test_zero_gain_neighbour_slots_change_nothing(problem) -> None:
     """Padding is exact: the simulator's N slots and an agent's K neighbours give the same inputs."""
     x, g = problem
-    pad = LocalInputs(x.theta, x.e, x.theta_e, x.v_d, x.omega_d,
-                      np.concatenate([x.e_nbr, np.full((B, 3, 2), 7.0)], axis=1),
-                      np.concatenate([x.theta_e_nbr, np.full((B, 3), 1.0)], axis=1))
-    gp = LocalGains(g.c_e, g.c_theta, np.concatenate([g.c_sigma, np.zeros((B, 3, 2))], axis=1),
-                    np.concatenate([g.c_theta_pair, np.zeros((B, 3))], axis=1))
+    pad = LocalInputs(
+        x.theta,
+        x.e,
+        x.theta_e,
+        x.v_d,
+        x.omega_d,
+        np.concatenate([x.e_nbr, np.full((B, 3, 2), 7.0)], axis=1),
+        np.concatenate([x.theta_e_nbr, np.full((B, 3), 1.0)], axis=1),
+    )
+    gp = LocalGains(
+        g.c_e,
+        g.c_theta,
+        np.concatenate([g.c_sigma, np.zeros((B, 3, 2))], axis=1),
+        np.concatenate([g.c_theta_pair, np.zeros((B, 3))], axis=1),
+    )
     for law in (tracking_coordination, angular_synchronisation, pure_coordination):
         np.testing.assert_allclose(law(pad, gp), law(x, g), rtol=1e-13, atol=1e-12)
     a = b = Saturation(kind="tanh", bound=0.5)
@@ -89,8 +99,9 @@ def test_zero_gain_neighbour_slots_change_nothing(problem) -> None:
 
 def test_zero_errors_give_feedforward_inputs() -> None:
     z = np.zeros(1)
-    x = LocalInputs(np.array([0.3]), np.zeros((1, 2)), z, np.array([0.4]), np.array([0.1]),
-                    np.zeros((1, 2, 2)), np.zeros((1, 2)))
+    x = LocalInputs(
+        np.array([0.3]), np.zeros((1, 2)), z, np.array([0.4]), np.array([0.1]), np.zeros((1, 2, 2)), np.zeros((1, 2))
+    )
     g = LocalGains(np.ones((1, 2)), np.ones(1), np.ones((1, 2, 2)), np.ones((1, 2)))
     for law in (tracking_coordination, angular_synchronisation, pure_coordination):
         v, w = law(x, g)

@@ -16,8 +16,12 @@ LAWS = {
     "tracking-coordination": {"name": "tracking-coordination"},
     "angular-synchronisation": {"name": "angular-synchronisation"},
     "pure-coordination": {"name": "pure-coordination"},
-    "saturated-per-edge": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.6},
-                           "beta": {"kind": "tanh", "bound": 0.8}, "normaliser": "per-edge"},
+    "saturated-per-edge": {
+        "name": "saturated",
+        "alpha": {"kind": "tanh", "bound": 0.6},
+        "beta": {"kind": "tanh", "bound": 0.8},
+        "normaliser": "per-edge",
+    },
 }
 
 
@@ -32,16 +36,32 @@ def formations(draw: st.DrawFn, law: str) -> Scenario:
     if draw(st.booleans()):
         shape = {"kind": "constant", "offsets_m": offsets}
     else:
-        shape = {"kind": "sinusoidal", "offsets_m": offsets, "amplitudes_m": [[0.0, 0.1]] * n,
-                 "frequency_rad_s": draw(st.floats(0.1, 0.5))}
-    robots = [{"id": i + 1, "initial": [draw(st.floats(-2, 2)), draw(st.floats(-2, 2)),
-                                        draw(st.floats(-3.1, 3.1))]} for i in range(n)]
+        shape = {
+            "kind": "sinusoidal",
+            "offsets_m": offsets,
+            "amplitudes_m": [[0.0, 0.1]] * n,
+            "frequency_rad_s": draw(st.floats(0.1, 0.5)),
+        }
+    robots = [
+        {"id": i + 1, "initial": [draw(st.floats(-2, 2)), draw(st.floats(-2, 2)), draw(st.floats(-3.1, 3.1))]}
+        for i in range(n)
+    ]
     return scenario(
-        law=LAWS[law], robots=robots, graph={"kind": "edges", "edges": edges},
-        reference={"trajectory": {"kind": "circle", "centre": [0, 0], "radius_m": 1.5,
-                                  "rate_rad_s": draw(st.sampled_from([0.2, -0.3]))}, "shape": shape},
+        law=LAWS[law],
+        robots=robots,
+        graph={"kind": "edges", "edges": edges},
+        reference={
+            "trajectory": {
+                "kind": "circle",
+                "centre": [0, 0],
+                "radius_m": 1.5,
+                "rate_rad_s": draw(st.sampled_from([0.2, -0.3])),
+            },
+            "shape": shape,
+        },
         gains={"c_e": [[draw(gain), draw(gain)] for _ in range(n)], "c_theta": draw(gain)},
-        duration_s=4.0, dt_s=0.02,
+        duration_s=4.0,
+        dt_s=0.02,
     )
 
 
@@ -86,10 +106,11 @@ def v_rate(s: Scenario, q: np.ndarray, h: float = 1e-6) -> float:
     assert g.adjacency is not None
     ref = s.reference
 
-    def tick(t: float, qq: np.ndarray):  # noqa: ANN202
+    def tick(t: float, qq: np.ndarray):
         d = desired_states(ref.trajectory, ref.shape, np.array([t]))
-        return formation_tick(s.law, g, g.adjacency, s.limits.actuator_limits(), qq, d.p[0], d.theta[0], d.v[0],
-                              d.omega[0])
+        return formation_tick(
+            s.law, g, g.adjacency, s.limits.actuator_limits(), qq, d.p[0], d.theta[0], d.v[0], d.omega[0]
+        )
 
     def V(t: float, qq: np.ndarray) -> float:
         r = tick(t, qq)
@@ -106,8 +127,10 @@ def star(normaliser: str) -> Scenario:
     return scenario(
         law={"name": "saturated", "alpha": small, "beta": small, "normaliser": normaliser},
         robots=[{"id": i, "initial": [0, 0, 0]} for i in range(1, 5)],
-        reference={"trajectory": {"kind": "line", "start": [0, 0], "velocity_m_s": [2.0, 0.0]},
-                   "shape": {"kind": "constant", "offsets_m": [[0, 0], [0, 1], [0, -1], [1, 0]]}},
+        reference={
+            "trajectory": {"kind": "line", "start": [0, 0], "velocity_m_s": [2.0, 0.0]},
+            "shape": {"kind": "constant", "offsets_m": [[0, 0], [0, 1], [0, -1], [1, 0]]},
+        },
         graph={"kind": "edges", "edges": [{"between": [1, k]} for k in (2, 3, 4)]},
         gains={"c_e": [0.2, 0.2], "c_sigma": [5.0, 5.0]},
     )

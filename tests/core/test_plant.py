@@ -18,8 +18,11 @@ def rk4(q: np.ndarray, v: float, w: float, dt: float, substeps: int) -> np.ndarr
 
 
 @given(
-    st.floats(-5, 5), st.floats(-5, 5), st.floats(-3.1, 3.1),
-    st.floats(-2, 2), st.sampled_from([0.0, 1e-12, -1e-7, 1e-3, 0.5, -2.0, 5.0]),
+    st.floats(-5, 5),
+    st.floats(-5, 5),
+    st.floats(-3.1, 3.1),
+    st.floats(-2, 2),
+    st.sampled_from([0.0, 1e-12, -1e-7, 1e-3, 0.5, -2.0, 5.0]),
 )
 def test_exact_step_matches_fine_rk4(x: float, y: float, th: float, v: float, w: float) -> None:
     q = np.array([x, y, th])

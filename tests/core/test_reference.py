@@ -12,24 +12,50 @@ from .helpers import scenario
 TRAJECTORIES = {
     "circle": {"kind": "circle", "centre": [3.5, 0.5], "radius_m": 3.0, "rate_rad_s": -0.13, "phase_rad": math.pi},
     "line": {"kind": "line", "start": [0.5, 0.5], "velocity_m_s": [0.4, 0.1]},
-    "sinusoid": {"kind": "sinusoid", "start": [-1.2, -0.7], "velocity_m_s": [0.05, 0.025], "amplitude_m": 0.1,
-                 "frequency_rad_s": 0.3, "phase_rad": math.pi / 2},
-    "piecewise": {"kind": "piecewise", "start": [0.0, 0.0], "heading_rad": 0.0, "speed_m_s": 0.3, "segments": [
-        {"kind": "line", "length_m": 2.0}, {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
-        {"kind": "line", "length_m": 1.0}, {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
-        {"kind": "line", "length_m": 2.0}, {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
-        {"kind": "line", "length_m": 1.0}, {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2}]},
+    "sinusoid": {
+        "kind": "sinusoid",
+        "start": [-1.2, -0.7],
+        "velocity_m_s": [0.05, 0.025],
+        "amplitude_m": 0.1,
+        "frequency_rad_s": 0.3,
+        "phase_rad": math.pi / 2,
+    },
+    "piecewise": {
+        "kind": "piecewise",
+        "start": [0.0, 0.0],
+        "heading_rad": 0.0,
+        "speed_m_s": 0.3,
+        "segments": [
+            {"kind": "line", "length_m": 2.0},
+            {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
+            {"kind": "line", "length_m": 1.0},
+            {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
+            {"kind": "line", "length_m": 2.0},
+            {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
+            {"kind": "line", "length_m": 1.0},
+            {"kind": "arc", "radius_m": 0.5, "angle_rad": math.pi / 2},
+        ],
+    },
 }
 SHAPES = {
     "constant": {"kind": "constant", "offsets_m": [[0.0, 0.2], [0.15, -0.1], [-0.15, -0.1]]},
-    "sinusoidal": {"kind": "sinusoidal", "offsets_m": [[0.0, -0.3], [0.0, 0.0], [0.0, 0.3]],
-                   "amplitudes_m": [[0.0, -0.1], [0.05, 0.0], [0.0, 0.1]], "frequency_rad_s": [0.25, 0.2, 0.25]},
+    "sinusoidal": {
+        "kind": "sinusoidal",
+        "offsets_m": [[0.0, -0.3], [0.0, 0.0], [0.0, 0.3]],
+        "amplitudes_m": [[0.0, -0.1], [0.05, 0.0], [0.0, 0.1]],
+        "frequency_rad_s": [0.25, 0.2, 0.25],
+    },
 }
 
 
 def feedforward_only(traj: dict, shape: dict, dt: float, duration: float) -> Scenario:
-    base = scenario(reference={"trajectory": traj, "shape": shape}, gains={"c_e": [0, 0], "c_theta": 0.0},
-                    graph={"kind": "none"}, dt_s=dt, duration_s=duration)
+    base = scenario(
+        reference={"trajectory": traj, "shape": shape},
+        gains={"c_e": [0, 0], "c_theta": 0.0},
+        graph={"kind": "none"},
+        dt_s=dt,
+        duration_s=duration,
+    )
     d = desired_states(base.reference.trajectory, base.reference.shape, np.array([0.0]))
     robots = [{"id": i + 1, "initial": [*d.p[0, i], d.theta[0, i]]} for i in range(3)]
     return base.replace(robots=robots)
@@ -65,18 +91,22 @@ def test_desired_velocities_match_finite_differences() -> None:
             t = np.array([1.3, 7.1])
             h = 1e-5
             d = desired_states(s.reference.trajectory, s.reference.shape, t)
-            dp = (desired_states(s.reference.trajectory, s.reference.shape, t + h).p
-                  - desired_states(s.reference.trajectory, s.reference.shape, t - h).p) / (2 * h)
+            dp = (
+                desired_states(s.reference.trajectory, s.reference.shape, t + h).p
+                - desired_states(s.reference.trajectory, s.reference.shape, t - h).p
+            ) / (2 * h)
             np.testing.assert_allclose(np.linalg.norm(dp, axis=-1), np.abs(d.v), rtol=1e-6, atol=1e-9)
-            th = lambda tt: desired_states(s.reference.trajectory, s.reference.shape, tt).theta  # noqa: E731
-            dth = np.angle(np.exp(1j * (th(t + h) - th(t - h)))) / (2 * h)
+            th_plus = desired_states(s.reference.trajectory, s.reference.shape, t + h).theta
+            th_minus = desired_states(s.reference.trajectory, s.reference.shape, t - h).theta
+            dth = np.angle(np.exp(1j * (th_plus - th_minus))) / (2 * h)
             np.testing.assert_allclose(dth, d.omega, rtol=1e-5, atol=1e-7)
 
 
 def test_circle_heading_is_the_tangent() -> None:
     """(4.66): the printed path runs clockwise, heading pi/2 - 0.13 t."""
-    s = scenario(reference={"trajectory": TRAJECTORIES["circle"], "shape": {"kind": "constant",
-                                                                             "offsets_m": [[0, 0]] * 3}})
+    s = scenario(
+        reference={"trajectory": TRAJECTORIES["circle"], "shape": {"kind": "constant", "offsets_m": [[0, 0]] * 3}}
+    )
     t = np.array([0.0, 5.0])
     d = desired_states(s.reference.trajectory, s.reference.shape, t)
     np.testing.assert_allclose(d.p[0, 0], [0.5, 0.5], atol=1e-12)
@@ -104,6 +134,14 @@ def test_piecewise_loop_must_close() -> None:
     from pydantic import ValidationError
 
     with pytest.raises(ValidationError, match="loop = true but the segments end"):
-        scenario(reference={"trajectory": {"kind": "piecewise", "start": [0, 0], "speed_m_s": 1,
-                                           "segments": [{"kind": "line", "length_m": 1}]},
-                            "shape": SHAPES["constant"]})
+        scenario(
+            reference={
+                "trajectory": {
+                    "kind": "piecewise",
+                    "start": [0, 0],
+                    "speed_m_s": 1,
+                    "segments": [{"kind": "line", "length_m": 1}],
+                },
+                "shape": SHAPES["constant"],
+            }
+        )

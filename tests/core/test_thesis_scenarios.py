@@ -16,8 +16,17 @@ from swarm.sim import Run, simulate
 
 from .helpers import scenario
 
-EXPECTED = {"thesis-4.3.1", "thesis-4.3.1-disconnected", "thesis-4.3.2", "thesis-4.3.2-disconnected",
-            "thesis-4.3.3", "thesis-6.3", "thesis-6.3-disconnected", "thesis-6.4", "thesis-4.4"}
+EXPECTED = {
+    "thesis-4.3.1",
+    "thesis-4.3.1-disconnected",
+    "thesis-4.3.2",
+    "thesis-4.3.2-disconnected",
+    "thesis-4.3.3",
+    "thesis-6.3",
+    "thesis-6.3-disconnected",
+    "thesis-6.4",
+    "thesis-4.4",
+}
 
 
 @functools.cache
@@ -28,7 +37,7 @@ def run_of(name: str) -> Run:
 
 
 def test_all_thesis_scenarios_ship_and_validate() -> None:
-    assert EXPECTED <= set(list_scenarios())
+    assert set(list_scenarios()) >= EXPECTED
     for name in EXPECTED:
         enforce(load_scenario(name))
 
@@ -93,10 +102,17 @@ def test_tight_bound_is_never_looser_than_the_printed_one() -> None:
 
 
 def test_leader_follower_converges_with_a_connected_graph() -> None:
-    s = scenario(law={"name": "leader-follower"}, gains={"c_e": [2.0, 4.0], "c_theta": 1.0, "c_sigma": [2.0, 4.0],
-                                                          "leader": 2},
-                 robots=[{"id": 1, "initial": [2.5, 0.5, 0.0]}, {"id": 2, "initial": [1.5, -0.5, 1.0]},
-                         {"id": 3, "initial": [2.0, 1.0, 2.0]}], duration_s=60.0, dt_s=0.01)
+    s = scenario(
+        law={"name": "leader-follower"},
+        gains={"c_e": [2.0, 4.0], "c_theta": 1.0, "c_sigma": [2.0, 4.0], "leader": 2},
+        robots=[
+            {"id": 1, "initial": [2.5, 0.5, 0.0]},
+            {"id": 2, "initial": [1.5, -0.5, 1.0]},
+            {"id": 3, "initial": [2.0, 1.0, 2.0]},
+        ],
+        duration_s=60.0,
+        dt_s=0.01,
+    )
     g = s.formation_gains()
     assert np.all(g.c_e[[0, 2]] == 0) and np.all(g.c_e[1] > 0)
     enforce(s)
@@ -107,12 +123,18 @@ def test_leader_follower_converges_with_a_connected_graph() -> None:
 
 
 def test_pure_coordination_consensus_only_within_components() -> None:
-    s = scenario(law={"name": "pure-coordination"}, gains={"c_theta": 1.0, "c_sigma": [2.0, 4.0]},
-                 robots=[{"id": i, "initial": [2.0 * np.cos(i), 2.0 * np.sin(i), i]} for i in range(1, 5)],
-                 reference={"trajectory": {"kind": "circle", "centre": [0, 0], "radius_m": 2.0, "rate_rad_s": 0.2},
-                            "shape": {"kind": "constant", "offsets_m": [[0, 0], [0.3, 0], [0, 0.3], [0.3, 0.3]]}},
-                 graph={"kind": "edges", "edges": [{"between": [1, 2]}, {"between": [3, 4]}]},
-                 duration_s=40.0, dt_s=0.01)
+    s = scenario(
+        law={"name": "pure-coordination"},
+        gains={"c_theta": 1.0, "c_sigma": [2.0, 4.0]},
+        robots=[{"id": i, "initial": [2.0 * np.cos(i), 2.0 * np.sin(i), i]} for i in range(1, 5)],
+        reference={
+            "trajectory": {"kind": "circle", "centre": [0, 0], "radius_m": 2.0, "rate_rad_s": 0.2},
+            "shape": {"kind": "constant", "offsets_m": [[0, 0], [0.3, 0], [0, 0.3], [0.3, 0.3]]},
+        },
+        graph={"kind": "edges", "edges": [{"between": [1, 2]}, {"between": [3, 4]}]},
+        duration_s=40.0,
+        dt_s=0.01,
+    )
     run = simulate(s)
     e = run.e[-1]
     assert np.linalg.norm(e[0] - e[1]) < 1e-3 and np.linalg.norm(e[2] - e[3]) < 1e-3

@@ -31,8 +31,15 @@ def run_swarm(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess
 class Formation:
     """A supervisor and agents started by hand (so a test can kill, restart and interfere)."""
 
-    def __init__(self, tmp: Path, scenario: str, mode: str = "realtime", duration: float = 20.0,
-                 formation: str = "t", extra: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self,
+        tmp: Path,
+        scenario: str,
+        mode: str = "realtime",
+        duration: float = 20.0,
+        formation: str = "t",
+        extra: tuple[str, ...] = (),
+    ) -> None:
         self.tmp = tmp
         self.scenario = scenario
         self.formation = formation
@@ -41,9 +48,26 @@ class Formation:
         self.logs = tmp / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
-        self.start("supervisor", [PY, "-m", "agents.supervisor", scenario, "--mode", mode, "--duration",
-                                  str(duration), "--out", str(self.out), "--listen", self.endpoint,
-                                  "--formation", formation, *extra])
+        self.start(
+            "supervisor",
+            [
+                PY,
+                "-m",
+                "agents.supervisor",
+                scenario,
+                "--mode",
+                mode,
+                "--duration",
+                str(duration),
+                "--out",
+                str(self.out),
+                "--listen",
+                self.endpoint,
+                "--formation",
+                formation,
+                *extra,
+            ],
+        )
         time.sleep(0.3)
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
@@ -53,8 +77,19 @@ class Formation:
         return p
 
     def agent_cmd(self, i: int, *extra: str) -> list[str]:
-        return [PY, "-m", "agents.robot", self.scenario, "--id", str(i), "--connect", self.endpoint,
-                "--formation", self.formation, *extra]
+        return [
+            PY,
+            "-m",
+            "agents.robot",
+            self.scenario,
+            "--id",
+            str(i),
+            "--connect",
+            self.endpoint,
+            "--formation",
+            self.formation,
+            *extra,
+        ]
 
     def start_agent(self, i: int, *extra: str, name: str | None = None) -> subprocess.Popen[bytes]:
         return self.start(name or f"agent-{i}", self.agent_cmd(i, *extra))

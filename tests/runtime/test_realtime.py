@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import threading
@@ -42,15 +41,20 @@ def test_thesis_4_4_realtime_50hz_tracks_the_continuous_simulation(tmp_path: Pat
     assert any(e["kind"] == "perturbation" and e["agents"] == [2] and abs(e["t"] - 15.0) < 0.03 for e in events)
     got = trajectory_arrays(out, 4) if summary["runtime"]["samples_missing"] == 0 else None
     if got is not None:
-        k = int(round(15.0 / 0.02))
+        k = round(15.0 / 0.02)
         jump = np.hypot(got["e_x"][k, 1] - got["e_x"][k - 1, 1], got["e_y"][k, 1] - got["e_y"][k - 1, 1])
         assert 0.1 < jump < 0.2
 
 
 def test_agent_refuses_gains_that_are_unstable_at_its_period(tmp_path: Path) -> None:
     """thesis-4.3.1's nominal gains need dt < 5 ms: at 50 Hz the agent itself refuses to start."""
-    f = Formation(tmp_path, "thesis-4.3.1", "realtime", duration=2.0,
-                  extra=("--join-timeout", "20", "--allow", "sampled-stability"))
+    f = Formation(
+        tmp_path,
+        "thesis-4.3.1",
+        "realtime",
+        duration=2.0,
+        extra=("--join-timeout", "20", "--allow", "sampled-stability"),
+    )
     try:
         agent = f.start_agent(1)
         assert agent.wait(30) == 3
@@ -59,8 +63,9 @@ def test_agent_refuses_gains_that_are_unstable_at_its_period(tmp_path: Path) -> 
     finally:
         f.stop()
     # The launcher refuses before starting anything, naming the condition and the bound.
-    out = run_swarm("launch", "thesis-4.3.1", "--mode", "realtime", "--duration", "1", "--out", str(tmp_path / "r"),
-                    "--quiet")
+    out = run_swarm(
+        "launch", "thesis-4.3.1", "--mode", "realtime", "--duration", "1", "--out", str(tmp_path / "r"), "--quiet"
+    )
     assert out.returncode == 2
     assert "sampled-stability" in out.stderr and "5.33 ms" in out.stderr
 
@@ -75,7 +80,7 @@ class StateWatch:
         self.states: list[tuple[float, AgentState]] = []
         self.sub = self.session.declare_subscriber(f"swarm/{f.formation}/agent/*/state", self._on)
 
-    def _on(self, sample) -> None:  # noqa: ANN001
+    def _on(self, sample) -> None:
         try:
             s = self.dec.decode(bytes(sample.payload.to_bytes()))
         except Exception:
@@ -105,14 +110,35 @@ def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Pat
             time.sleep(0.1)
 
         # swarm perturb, acknowledged to the caller.
-        p = subprocess.run(swarm_cmd("perturb", "--agent", "4", "--dx", "0.5", "--dy", "0", "--formation",
-                                     f.formation, "--connect", f.endpoint), capture_output=True, text=True, timeout=30)
+        p = subprocess.run(
+            swarm_cmd(
+                "perturb",
+                "--agent",
+                "4",
+                "--dx",
+                "0.5",
+                "--dy",
+                "0",
+                "--formation",
+                f.formation,
+                "--connect",
+                f.endpoint,
+            ),
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert p.returncode == 0, p.stdout + p.stderr
         assert "agent 4 displaced by (0.5, 0) m" in p.stdout
 
         # Garbage, truncated, wrong-version, NaN and unknown-sender messages from another process.
-        g = subprocess.run([PY, "-m", "tests.runtime.garbage", f.endpoint, f.formation, "20"], cwd=REPO,
-                           capture_output=True, text=True, timeout=60)
+        g = subprocess.run(
+            [PY, "-m", "tests.runtime.garbage", f.endpoint, f.formation, "20"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert g.returncode == 0, g.stderr
 
         # kill -9 of agent 3: its neighbours drop it within 100 ms.
