@@ -66,6 +66,7 @@ async def run(args: argparse.Namespace) -> int:
             period_s=period,
             violations=violations,
             join_timeout_s=pick(args.join_timeout, "SWARM_JOIN_TIMEOUT", 60.0, float),
+            allowed=allowed,
         )
         install_stop_handlers(asyncio.get_running_loop(), sup.interrupt)
         summary = await sup.run()

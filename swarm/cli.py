@@ -142,6 +142,34 @@ def cmd_compare_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_retune(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from swarm.runtime.keys import Keys
+    from swarm.runtime.transport import DEFAULT_SUPERVISOR_ENDPOINT, zenoh_config
+    from swarm.scenario import load_scenario
+
+    s = load_scenario(args.scenario)
+    formation = args.formation or s.formation
+    conf = zenoh_config(args.zenoh_config, args.connect or [DEFAULT_SUPERVISOR_ENDPOINT], [])
+    answer = None
+    with zenoh.open(conf) as session:
+        for reply in session.get(Keys(formation).set_reference, payload=s.model_dump_json().encode(),
+                                 timeout=args.timeout):
+            answer = reply.ok if reply.ok is not None else reply.err
+            break
+        text = bytes(answer.payload.to_bytes()).decode() if answer is not None else ""
+    if answer is None:
+        print(f"swarm retune: no supervisor of formation {formation!r} answered", file=sys.stderr)
+        return 1
+    result = json.loads(text)
+    if not result.get("ok"):
+        print(f"swarm retune: refused: {result.get('error')}", file=sys.stderr)
+        return 1
+    print(f"formation {formation}: reference and gains of {s.name!r} in force as revision {result['revision']}")
+    return 0
+
+
 def cmd_agent(args: argparse.Namespace) -> int:
     from agents.robot import main
 
@@ -296,6 +324,15 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--zenoh-config")
     sp.add_argument("--timeout", type=float, default=10.0)
     sp.set_defaults(func=cmd_perturb)
+
+    sp = sub.add_parser("retune", help="change a running formation's reference, law or gains")
+    sp.add_argument("scenario", help="scenario whose reference, law, gains and graph to put in force")
+    sp.add_argument("--formation", help="formation name (default: the scenario's)")
+    sp.add_argument("--connect", action="append", metavar="ENDPOINT",
+                    help="endpoint of the formation's network (default tcp/127.0.0.1:7447)")
+    sp.add_argument("--zenoh-config")
+    sp.add_argument("--timeout", type=float, default=10.0)
+    sp.set_defaults(func=cmd_retune)
     return p
 
 

@@ -46,6 +46,11 @@ class Recorder:
         self._edges: set[tuple[int, int]] = set()
         self._gains = scenario.formation_gains()
 
+    def retune(self, scenario: Scenario) -> None:
+        """A new reference or gains from now on (metrics use the gains in force)."""
+        self.scenario = scenario
+        self._gains = scenario.formation_gains()
+
     def add(self, s: AgentState) -> None:
         i = s.agent - 1
         if self.last_seq[i] and s.seq > self.last_seq[i] + 1:

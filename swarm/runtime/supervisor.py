@@ -18,7 +18,7 @@ from typing import Any
 
 import zenoh
 
-from swarm.conditions import Violation
+from swarm.conditions import Violation, enforce
 from swarm.results import summarise, write_results
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import (
@@ -63,6 +63,7 @@ class Supervisor:
         period_s: float | None = None,
         violations: list[Violation] | None = None,
         join_timeout_s: float = 60.0,
+        allowed: tuple[str, ...] = (),
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         if mode not in ("lockstep", "realtime"):
@@ -75,6 +76,7 @@ class Supervisor:
         self.period_s = period_s if period_s is not None else (scenario.dt_s if mode == "lockstep" else 0.02)
         self.violations = violations or []
         self.join_timeout_s = join_timeout_s
+        self.allowed = allowed
         self.mono = monotonic
         self.revision = 1
         self.recorder = Recorder(scenario, self.period_s)
@@ -183,6 +185,7 @@ class Supervisor:
             new = parse_scenario_json(payload.decode())
             if new.size != self.scenario.size:
                 raise ValueError(f"the formation has {self.scenario.size} robots, the new reference {new.size}")
+            enforce(new.replace(dt_s=self.period_s), tuple(self.allowed))
         except Exception as exc:
             query.reply_err(json.dumps({"ok": False, "error": str(exc)}).encode())
             query.drop()
@@ -191,6 +194,7 @@ class Supervisor:
             update={"formation": self.scenario.formation, "duration_s": self.scenario.duration_s}
         )
         self.revision += 1
+        self.recorder.retune(self.scenario)
         self.reference_pub.put(encode(self.reference_message()))
         self._event("reference-changed", [], revision=self.revision)
         query.reply(self.keys.set_reference, json.dumps({"ok": True, "revision": self.revision}).encode())
