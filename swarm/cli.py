@@ -170,6 +170,24 @@ def cmd_retune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from swarm.report import report
+
+    run_dir = Path(args.run_dir)
+    for name in ("trajectory.csv", "summary.json", "scenario.json"):
+        if not (run_dir / name).exists():
+            raise SwarmError(f"{run_dir} is not a run directory: {name} is missing (see `swarm simulate --out`)")
+    out = report(run_dir)
+    print(f"swarm report: {out['report']} and {len(out['figures'])} figures in {run_dir}/")
+    return 0
+
+
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    from agents.dashboard import main
+
+    return main(args=args)
+
+
 def cmd_agent(args: argparse.Namespace) -> int:
     from agents.robot import main
 
@@ -203,6 +221,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
     scenario_file = out / "scenario.input.json"
     scenario_file.write_text(s.model_dump_json(indent=2))
     print(f"swarm launch: {s.name}, {s.size} agents, {mode}, period {period * 1e3:g} ms -> {out}/")
+    dashboard: list[str] | None = None
+    if args.dashboard or args.save or args.serve or args.spawn:
+        dashboard = ["--save", args.save or str(out / "dashboard.rrd")]
+        dashboard += ["--serve"] if args.serve else []
+        dashboard += ["--spawn"] if args.spawn else []
     result = launch(
         scenario_file,
         s,
@@ -212,6 +235,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         duration=args.duration,
         allow=tuple(args.allow or ()),
         status=not args.quiet,
+        dashboard=dashboard,
     )
     for f in result.failures:
         print(f"swarm launch: {f}", file=sys.stderr)
@@ -291,6 +315,16 @@ def build_parser() -> argparse.ArgumentParser:
     from agents.robot import build_parser as agent_parser
     from agents.supervisor import build_parser as supervisor_parser
 
+    sp = sub.add_parser("report", help="thesis-style figures and a markdown summary of a recorded run")
+    sp.add_argument("run_dir")
+    sp.set_defaults(func=cmd_report)
+
+    from agents.dashboard import build_parser as dashboard_parser
+
+    sp = sub.add_parser("dashboard", help="live Rerun dashboard of a running formation")
+    dashboard_parser(sp)
+    sp.set_defaults(func=cmd_dashboard)
+
     sp = sub.add_parser("agent", help="run one robot agent process")
     agent_parser(sp)
     sp.set_defaults(func=cmd_agent)
@@ -308,6 +342,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", help="results directory (default runs/<scenario>-<mode>)")
     sp.add_argument("--allow", nargs="*", metavar="CONDITION")
     sp.add_argument("--quiet", action="store_true", help="no live status table")
+    sp.add_argument("--dashboard", action="store_true", help="also run the Rerun dashboard")
+    sp.add_argument("--save", metavar="FILE.rrd", help="dashboard: record to this file (default OUT/dashboard.rrd)")
+    sp.add_argument("--serve", action="store_true", help="dashboard: serve gRPC and the web viewer on 127.0.0.1")
+    sp.add_argument("--spawn", action="store_true", help="dashboard: open the native viewer")
     sp.set_defaults(func=cmd_launch)
 
     sp = sub.add_parser("perturb", help="displace a robot of a running formation now")

@@ -119,6 +119,7 @@ def launch(
     status_every_s: float = 1.0,
     extra_supervisor_args: tuple[str, ...] = (),
     extra_agent_args: tuple[str, ...] = (),
+    dashboard: list[str] | None = None,
 ) -> LaunchResult:
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -168,6 +169,8 @@ def launch(
     try:
         supervisor = start("supervisor", sup_cmd)
         time.sleep(0.3)
+        if dashboard is not None:
+            start("dashboard", [py, "-m", "agents.dashboard", "--connect", endpoint, *common, *dashboard])
         for i in agents or list(range(1, scenario.size + 1)):
             cmd = [
                 py,
@@ -225,16 +228,25 @@ def launch(
 
 
 def _stop_all(children: list[Child], grace_s: float = 15.0) -> None:
-    """SIGTERM to the supervisor first (it writes its recording and stops the agents), then the rest."""
+    """SIGTERM to the supervisor first (it writes its recording and stops the agents), then the
+    agents; the dashboard stops by itself once the supervisor said stop, else it gets SIGTERM."""
     for c in children:
-        if c.proc.poll() is None:
-            c.expected_stop = True
-            c.proc.send_signal(signal.SIGTERM)
-            if c.name == "supervisor":
-                try:
-                    c.proc.wait(timeout=grace_s)
-                except subprocess.TimeoutExpired:
-                    pass
+        if c.name == "dashboard" or c.proc.poll() is not None:
+            continue
+        c.expected_stop = True
+        c.proc.send_signal(signal.SIGTERM)
+        if c.name == "supervisor":
+            try:
+                c.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                pass
+    for c in children:
+        if c.name == "dashboard" and c.proc.poll() is None:
+            try:
+                c.proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                c.expected_stop = True
+                c.proc.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + grace_s
     for c in children:
         try:
