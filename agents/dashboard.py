@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import rerun as rr
 
 from agents.common import add_zenoh_options, pick, session_config, setup_logging
@@ -63,7 +64,9 @@ def make_sinks(args: argparse.Namespace, formation: str) -> tuple[list[Any], lis
         notes.append(f"web viewer: http://{args.bind}:{args.web_port}/?url={grpc_url}")
     if args.spawn:
         if not has_display():
-            raise SystemExit("swarm dashboard: --spawn needs a display (DISPLAY or WAYLAND_DISPLAY); use --save or --serve")
+            raise SystemExit(
+                "swarm dashboard: --spawn needs a display (DISPLAY or WAYLAND_DISPLAY); use --save or --serve"
+            )
         rr.spawn(port=args.grpc_port + 1, connect=False)
         sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{args.grpc_port + 1}/proxy"))
         notes.append("native viewer opened")
@@ -78,8 +81,9 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
     sinks, notes = make_sinks(args, formation)
     rec.set_sinks(*sinks)
     if args.serve:
-        rr.serve_web_viewer(web_port=args.web_port, open_browser=False,
-                            connect_to=f"rerun+http://{args.bind}:{args.grpc_port}/proxy")
+        rr.serve_web_viewer(
+            web_port=args.web_port, open_browser=False, connect_to=f"rerun+http://{args.bind}:{args.grpc_port}/proxy"
+        )
     for note in notes:
         print(f"swarm dashboard: {note}", flush=True)
     session = open_session(session_config(args, [DEFAULT_SUPERVISOR_ENDPOINT], ["tcp/127.0.0.1:0"]))
@@ -97,7 +101,11 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
         worker.join(timeout=5)
         dash.close()
         session.close()
-    print(f"swarm dashboard: closed after {dash.logged_states} states", flush=True)
+    lag = ""
+    if dash.lag_s:
+        lag_ms = 1e3 * np.asarray(dash.lag_s)
+        lag = f"; lag behind mission time p50 {np.median(lag_ms):.0f} ms, max {lag_ms.max():.0f} ms"
+    print(f"swarm dashboard: closed after {dash.logged_states} states{lag}", flush=True)
     return 0
 
 

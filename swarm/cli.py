@@ -154,8 +154,9 @@ def cmd_retune(args: argparse.Namespace) -> int:
     conf = zenoh_config(args.zenoh_config, args.connect or [DEFAULT_SUPERVISOR_ENDPOINT], [])
     answer = None
     with zenoh.open(conf) as session:
-        for reply in session.get(Keys(formation).set_reference, payload=s.model_dump_json().encode(),
-                                 timeout=args.timeout):
+        for reply in session.get(
+            Keys(formation).set_reference, payload=s.model_dump_json().encode(), timeout=args.timeout
+        ):
             answer = reply.ok if reply.ok is not None else reply.err
             break
         text = bytes(answer.payload.to_bytes()).decode() if answer is not None else ""
@@ -180,6 +181,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = report(run_dir)
     print(f"swarm report: {out['report']} and {len(out['figures'])} figures in {run_dir}/")
     return 0
+
+
+BENCHMARKS = ("dashboard",)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    import importlib
+
+    if args.name not in BENCHMARKS:
+        raise SwarmError(f"no benchmark {args.name!r}; benchmarks: {', '.join(BENCHMARKS)}")
+    module = importlib.import_module(f"swarm.bench.{args.name}")
+    return int(module.main(args.rest))
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
@@ -315,6 +328,11 @@ def build_parser() -> argparse.ArgumentParser:
     from agents.robot import build_parser as agent_parser
     from agents.supervisor import build_parser as supervisor_parser
 
+    sp = sub.add_parser("bench", help="run a benchmark; it prints its figures (and --json FILE writes them)")
+    sp.add_argument("name", help="one of: " + ", ".join(BENCHMARKS))
+    sp.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options")
+    sp.set_defaults(func=cmd_bench)
+
     sp = sub.add_parser("report", help="thesis-style figures and a markdown summary of a recorded run")
     sp.add_argument("run_dir")
     sp.set_defaults(func=cmd_report)
@@ -366,8 +384,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("retune", help="change a running formation's reference, law or gains")
     sp.add_argument("scenario", help="scenario whose reference, law, gains and graph to put in force")
     sp.add_argument("--formation", help="formation name (default: the scenario's)")
-    sp.add_argument("--connect", action="append", metavar="ENDPOINT",
-                    help="endpoint of the formation's network (default tcp/127.0.0.1:7447)")
+    sp.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="endpoint of the formation's network (default tcp/127.0.0.1:7447)",
+    )
     sp.add_argument("--zenoh-config")
     sp.add_argument("--timeout", type=float, default=10.0)
     sp.set_defaults(func=cmd_retune)

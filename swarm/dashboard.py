@@ -32,8 +32,9 @@ import rerun.blueprint as rrb
 import zenoh
 
 from swarm.reference import centre_state
+from swarm.runtime.clock import MissionClock
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Control, Decoder, Dropped, Event, Metrics, Reference
+from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Dropped, Event, Metrics, Reference
 from swarm.scenario import Scenario
 
 log = logging.getLogger("swarm.dashboard")
@@ -42,8 +43,19 @@ TIMELINE = "mission_time"
 TICKS = "tick"
 TRAIL_S = 30.0
 _PALETTE = np.array(
-    [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75],
-     [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207]], dtype=np.uint8
+    [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ],
+    dtype=np.uint8,
 )
 
 
@@ -53,10 +65,13 @@ def colour(agent: int) -> list[int]:
 
 def blueprint(n_robots: int) -> rrb.Blueprint:
     trail = rrb.VisibleTimeRanges(
-        rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
-                             end=rrb.TimeRangeBoundary.cursor_relative())
+        rrb.VisibleTimeRange(
+            TIMELINE,
+            start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
+            end=rrb.TimeRangeBoundary.cursor_relative(),
+        )
     )
-    overrides: dict[str, Any] = {}
+    overrides: dict[Any, Any] = {}
     for i in range(1, n_robots + 1):
         overrides[f"plane/trails/actual/{i}"] = trail
         overrides[f"plane/trails/desired/{i}"] = trail
@@ -97,7 +112,10 @@ class Dashboard:
         self.graph_tick = -1
         self.logged_states = 0
         self.lag_s: list[float] = []
-        self._dec = {k: Decoder(k) for k in (AgentState, Reference, Metrics, Event, Control)}
+        self._dec: dict[Any, Decoder] = {
+            k: Decoder(k) for k in (AgentState, Reference, Metrics, Event, Control, Clock)
+        }
+        self.clock = MissionClock()
         self._subs: list[Any] = []
         self._blueprint_for = 0
         self._extent = 1.0
@@ -115,6 +133,13 @@ class Dashboard:
 
         return cb
 
+    def _on_clock(self, sample: Any) -> None:
+        try:
+            msg = self._dec[Clock].decode(bytes(sample.payload.to_bytes()))
+        except Dropped:
+            return
+        self.clock.observe(msg.t)
+
     def _alive_cb(self, sample: Any) -> None:
         self.inbox.put(("alive", str(sample.key_expr), b"1" if sample.kind == zenoh.SampleKind.PUT else b"0"))
 
@@ -127,6 +152,7 @@ class Dashboard:
             s.declare_subscriber(k.metrics, self._queue("metrics")),
             s.declare_subscriber(k.events, self._queue("event")),
             s.declare_subscriber(k.control, self._queue("control")),
+            s.declare_subscriber(k.clock, self._on_clock),
             s.liveliness().declare_subscriber(k.all_alive, self._alive_cb, history=True),
         ]
         threading.Thread(target=self._fetch_reference, name="reference", daemon=True).start()
@@ -161,10 +187,18 @@ class Dashboard:
                 self.rec.log(f"errors/e_y/{i}", rr.SeriesLines(colors=[colour(i)], names=[f"robot {i}"]), static=True)
         t = np.linspace(0.0, scenario.duration_s, max(2, int(scenario.duration_s * 10)))
         c = centre_state(scenario.reference.trajectory, t)
-        self.rec.log("plane/reference", rr.LineStrips2D([c.p], colors=[[110, 110, 110]], radii=[0.001 * self._extent]),
-                     static=True)
-        self.rec.log("events", rr.TextLog(f"reference revision {msg.revision} ({scenario.name}, {msg.mode}, "
-                                          f"period {self.period_s * 1e3:g} ms)", level="INFO"))
+        self.rec.log(
+            "plane/reference",
+            rr.LineStrips2D([c.p], colors=[[110, 110, 110]], radii=[0.001 * self._extent]),
+            static=True,
+        )
+        self.rec.log(
+            "events",
+            rr.TextLog(
+                f"reference revision {msg.revision} ({scenario.name}, {msg.mode}, period {self.period_s * 1e3:g} ms)",
+                level="INFO",
+            ),
+        )
 
     def _on_state(self, s: AgentState) -> None:
         if s.tick < 0 or (self.steps is not None and s.tick > self.steps):
@@ -197,26 +231,31 @@ class Dashboard:
             xy = a[:, 2:4]
             col = colour(i)
             heading = np.column_stack((np.cos(a[:, 4]), np.sin(a[:, 4]))) * arrow
-            rec.send_columns(f"plane/robots/{i}", indexes=idx,
-                             columns=rr.Arrows2D.columns(origins=xy, vectors=heading))
+            rec.send_columns(f"plane/robots/{i}", indexes=idx, columns=rr.Arrows2D.columns(origins=xy, vectors=heading))
             rec.send_columns(f"plane/trails/actual/{i}", indexes=idx, columns=rr.Points2D.columns(positions=xy))
-            rec.send_columns(f"plane/trails/desired/{i}", indexes=idx,
-                             columns=rr.Points2D.columns(positions=xy + a[:, 5:7]))
+            rec.send_columns(
+                f"plane/trails/desired/{i}", indexes=idx, columns=rr.Points2D.columns(positions=xy + a[:, 5:7])
+            )
             rec.send_columns(f"errors/e_x/{i}", indexes=idx, columns=rr.Scalars.columns(scalars=a[:, 5]))
             rec.send_columns(f"errors/e_y/{i}", indexes=idx, columns=rr.Scalars.columns(scalars=a[:, 6]))
             ok = ~np.isnan(a[:, 7])
             if ok.any():
-                rec.send_columns(f"loop/rate_hz/{i}", indexes=self._indexes(a[ok, 0], a[ok, 1].astype(np.int64)),
-                                 columns=rr.Scalars.columns(scalars=a[ok, 7]))
+                rec.send_columns(
+                    f"loop/rate_hz/{i}",
+                    indexes=self._indexes(a[ok, 0], a[ok, 1].astype(np.int64)),
+                    columns=rr.Scalars.columns(scalars=a[ok, 7]),
+                )
             rec.send_columns(f"loop/nbr_age_ms/{i}", indexes=idx, columns=rr.Scalars.columns(scalars=a[:, 8]))
             if i not in self._styled:
                 self._styled.add(i)
                 radius = 0.003 * extent
                 rec.log(f"plane/robots/{i}", rr.Arrows2D.from_fields(colors=[col], labels=[str(i)]), static=True)
-                rec.log(f"plane/trails/actual/{i}", rr.Points2D.from_fields(colors=[col], radii=[radius]),
-                        static=True)
-                rec.log(f"plane/trails/desired/{i}",
-                        rr.Points2D.from_fields(colors=[[*col, 90]], radii=[0.7 * radius]), static=True)
+                rec.log(f"plane/trails/actual/{i}", rr.Points2D.from_fields(colors=[col], radii=[radius]), static=True)
+                rec.log(
+                    f"plane/trails/desired/{i}",
+                    rr.Points2D.from_fields(colors=[[*col, 90]], radii=[0.7 * radius]),
+                    static=True,
+                )
         if self.coord_rows:
             c = np.array(self.coord_rows, dtype=float)
             self.coord_rows = []
@@ -225,12 +264,15 @@ class Dashboard:
             rec.send_columns("plane/centre", indexes=idx, columns=rr.Points2D.columns(positions=c[:, 3:5]))
             if "centre" not in self._styled:
                 self._styled.add("centre")
-                rec.log("plane/centre", rr.Points2D.from_fields(colors=[[255, 255, 255]], radii=[0.006 * self._extent],
-                                                                labels=["virtual centre"]), static=True)
-            self.lag_s.append(max(0.0, self._latest_mission_time() - float(c[-1, 0])))
-
-    def _latest_mission_time(self) -> float:
-        return max((s.t for s in self.latest.values()), default=0.0)
+                rec.log(
+                    "plane/centre",
+                    rr.Points2D.from_fields(
+                        colors=[[255, 255, 255]], radii=[0.006 * self._extent], labels=["virtual centre"]
+                    ),
+                    static=True,
+                )
+            if self.clock.ready:  # realtime: how far the logged data trails mission time
+                self.lag_s.append(max(0.0, self.clock.now() - float(c[-1, 0])))
 
     def _maybe_graph(self) -> None:
         """When every live agent has reached a new tick: coordination and the centre; the graph when it changes."""
@@ -243,8 +285,14 @@ class Dashboard:
         self.graph_tick = k
         t = min(s.t for s in live)
         by_id = {s.agent: s for s in live}
-        edges = tuple(sorted((a.agent, j) for a in live for j in a.neighbours
-                             if j in by_id and a.agent < j and a.agent in by_id[j].neighbours))
+        edges = tuple(
+            sorted(
+                (a.agent, j)
+                for a in live
+                for j in a.neighbours
+                if j in by_id and a.agent < j and a.agent in by_id[j].neighbours
+            )
+        )
         if edges != self._edges or t - self._graph_t >= 0.1:
             self._edges, self._graph_t = edges, t
             self._time(t, k)
@@ -278,8 +326,9 @@ class Dashboard:
             if agent is not None:
                 (self.alive.add if payload == b"1" else self.alive.discard)(agent)
             return
-        cls = {"state": AgentState, "reference": Reference, "metrics": Metrics, "event": Event,
-               "control": Control}[kind]
+        cls = {"state": AgentState, "reference": Reference, "metrics": Metrics, "event": Event, "control": Control}[
+            kind
+        ]
         try:
             msg = self._dec[cls].decode(payload)
         except Dropped:

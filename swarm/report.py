@@ -98,13 +98,19 @@ def report(run_dir: Path) -> dict[str, Any]:
         f"| edges min / max, changes | {m.get('edges_min')} / {m.get('edges_max')}, {m.get('edge_changes')} |",
     ]
     if "saturation" in summary:
-        lines += ["", "Saturation bounds: " + ", ".join(f"{k} = {v}" for k, v in summary["saturation"].items()
-                                                       if k.endswith("_holds"))]
+        lines += [
+            "",
+            "Saturation bounds: "
+            + ", ".join(f"{k} = {v}" for k, v in summary["saturation"].items() if k.endswith("_holds")),
+        ]
     if "runtime" in summary:
         rt = summary["runtime"]
-        lines += ["", f"Runtime: stopped {rt.get('stopped')}, {rt.get('ticks_recorded')} ticks recorded, "
-                      f"{rt.get('samples_missing')} samples missing, asymmetric edge samples "
-                      f"{rt.get('asymmetric_edge_samples')}."]
+        lines += [
+            "",
+            f"Runtime: stopped {rt.get('stopped')}, {rt.get('ticks_recorded')} ticks recorded, "
+            f"{rt.get('samples_missing')} samples missing, asymmetric edge samples "
+            f"{rt.get('asymmetric_edge_samples')}.",
+        ]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
     (run_dir / "report.md").write_text("\n".join(lines) + "\n")
     return {"figures": [str(f) for f in figures], "report": str(run_dir / "report.md")}

@@ -27,8 +27,21 @@ DT = 0.002
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("dash")
     out, rrd = tmp / "run", tmp / "X.rrd"
-    proc = run_swarm("launch", "thesis-4.3.1", "--mode", "lockstep", "--duration", str(DURATION), "--dashboard",
-                     "--save", str(rrd), "--out", str(out), "--quiet", timeout=600)
+    proc = run_swarm(
+        "launch",
+        "thesis-4.3.1",
+        "--mode",
+        "lockstep",
+        "--duration",
+        str(DURATION),
+        "--dashboard",
+        "--save",
+        str(rrd),
+        "--out",
+        str(out),
+        "--quiet",
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out, rrd
 
@@ -61,8 +74,13 @@ def test_recording_has_every_tick_of_every_robot_and_the_perturbation(recorded: 
     rows, times, texts = read_rrd(rrd)
     ticks = int(round(DURATION / DT)) + 1
     for i in (1, 2, 3):
-        for entity in (f"/plane/robots/{i}", f"/plane/trails/actual/{i}", f"/plane/trails/desired/{i}",
-                       f"/errors/e_x/{i}", f"/errors/e_y/{i}"):
+        for entity in (
+            f"/plane/robots/{i}",
+            f"/plane/trails/actual/{i}",
+            f"/plane/trails/desired/{i}",
+            f"/errors/e_x/{i}",
+            f"/errors/e_y/{i}",
+        ):
             assert rows[entity] == ticks, (entity, rows[entity], ticks)
         assert min(times[f"/plane/robots/{i}"]) == pytest.approx(0.0)
         assert max(times[f"/plane/robots/{i}"]) == pytest.approx(DURATION)
@@ -81,8 +99,13 @@ def ensure_software_vulkan() -> None:
         pytest.fail("Debian's mesa-vulkan-drivers is needed for the headless viewer test: apt-get install it")
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
     subprocess.run(["apt-get", "update", "-qq"], check=False, env=env, capture_output=True, timeout=600)
-    subprocess.run(["apt-get", "install", "-y", "-qq", "mesa-vulkan-drivers"], check=True, env=env,
-                   capture_output=True, timeout=900)
+    subprocess.run(
+        ["apt-get", "install", "-y", "-qq", "mesa-vulkan-drivers"],
+        check=True,
+        env=env,
+        capture_output=True,
+        timeout=900,
+    )
 
 
 def test_real_viewer_loads_the_recording_and_renders_the_plane(recorded: tuple[Path, Path], tmp_path: Path) -> None:
@@ -117,8 +140,15 @@ def test_report_writes_figures_and_summary(recorded: tuple[Path, Path]) -> None:
     out, _ = recorded
     proc = run_swarm("report", str(out))
     assert proc.returncode == 0, proc.stderr
-    for name in ("paths.png", "tracking_errors.png", "coordination_errors.png", "index_I.png", "lyapunov_V.png",
-                 "edges.png", "report.md"):
+    for name in (
+        "paths.png",
+        "tracking_errors.png",
+        "coordination_errors.png",
+        "index_I.png",
+        "lyapunov_V.png",
+        "edges.png",
+        "report.md",
+    ):
         assert (out / name).stat().st_size > 1000, name
     text = (out / "report.md").read_text()
     assert "perturbations at t = 25 s" in text and "![paths](paths.png)" in text
@@ -132,8 +162,10 @@ def test_dashboard_file_is_valid_after_sigterm(tmp_path: Path) -> None:
     try:
         for i in range(1, 7):
             f.start_agent(i)
-        dash = f.start("dashboard", [PY, "-m", "agents.dashboard", "--connect", f.endpoint, "--formation", "demo",
-                                     "--save", str(rrd)])
+        dash = f.start(
+            "dashboard",
+            [PY, "-m", "agents.dashboard", "--connect", f.endpoint, "--formation", "demo", "--save", str(rrd)],
+        )
         deadline = time.monotonic() + 60
         while "run starts" not in f.log("supervisor"):
             assert time.monotonic() < deadline
@@ -151,8 +183,14 @@ def test_dashboard_file_is_valid_after_sigterm(tmp_path: Path) -> None:
 
 def test_no_display_and_no_sink_saves_to_a_file_and_says_where(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = subprocess.Popen([PY, "-m", "agents.dashboard", "--formation", "nobody", "--connect", "tcp/127.0.0.1:1"],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [PY, "-m", "agents.dashboard", "--formation", "nobody", "--connect", "tcp/127.0.0.1:1"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=30)

@@ -42,8 +42,12 @@ def wait_for_start(out: Path, timeout: float = 90.0) -> None:
 
 def test_sigterm_to_launch_stops_everything_and_keeps_a_valid_recording(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    launch = subprocess.Popen(swarm_cmd("launch", "--duration", "60", "--out", str(out), "--quiet"),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    launch = subprocess.Popen(
+        swarm_cmd("launch", "--duration", "60", "--out", str(out), "--quiet"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         wait_for_start(out)
         time.sleep(3.0)
@@ -63,13 +67,20 @@ def test_sigterm_to_launch_stops_everything_and_keeps_a_valid_recording(tmp_path
 
 def test_launch_exits_non_zero_when_an_agent_dies(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    launch = subprocess.Popen(swarm_cmd("launch", "--duration", "60", "--out", str(out), "--quiet"),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    launch = subprocess.Popen(
+        swarm_cmd("launch", "--duration", "60", "--out", str(out), "--quiet"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         wait_for_start(out)
         time.sleep(2.0)
-        victim = [p for p in processes_mentioning(str(out / "scenario.input.json")) if
-                  "--id 2 " in (Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode() + " ")]
+        victim = [
+            p
+            for p in processes_mentioning(str(out / "scenario.input.json"))
+            if "--id 2 " in (Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode() + " ")
+        ]
         assert victim
         os.kill(victim[0], signal.SIGKILL)
         stdout, stderr = launch.communicate(timeout=60)
@@ -98,15 +109,17 @@ def test_retune_changes_the_reference_of_a_running_formation(tmp_path: Path) -> 
         for i in range(1, 7):
             f.start_agent(i)
         time.sleep(12.0)
-        p = subprocess.run(swarm_cmd("retune", str(new_file), "--connect", f.endpoint), capture_output=True,
-                           text=True, timeout=30)
+        p = subprocess.run(
+            swarm_cmd("retune", str(new_file), "--connect", f.endpoint), capture_output=True, text=True, timeout=30
+        )
         assert p.returncode == 0, p.stdout + p.stderr
         assert "revision 2" in p.stdout
         bad = base.replace(gains={"c_e": [-1.0, 2.0], "c_sigma": [1.0, 2.0]})
         bad_file = tmp_path / "bad.json"
         bad_file.write_text(bad.model_dump_json())
-        p = subprocess.run(swarm_cmd("retune", str(bad_file), "--connect", f.endpoint), capture_output=True,
-                           text=True, timeout=30)
+        p = subprocess.run(
+            swarm_cmd("retune", str(bad_file), "--connect", f.endpoint), capture_output=True, text=True, timeout=30
+        )
         assert p.returncode == 1 and "positive-gains" in p.stderr
         assert f.wait_supervisor(60) == 0
     finally:
