@@ -195,6 +195,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return int(module.main(args.rest))
 
 
+def cmd_router(args: argparse.Namespace) -> int:
+    from agents.router import main
+
+    return main(args=args)
+
+
 def cmd_dashboard(args: argparse.Namespace) -> int:
     from agents.dashboard import main
 
@@ -336,6 +342,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("report", help="thesis-style figures and a markdown summary of a recorded run")
     sp.add_argument("run_dir")
     sp.set_defaults(func=cmd_report)
+
+    from agents.router import build_parser as router_parser
+
+    sp = sub.add_parser("router", help="run a Zenoh router (for multi-host deployments)")
+    router_parser(sp)
+    sp.set_defaults(func=cmd_router)
 
     from agents.dashboard import build_parser as dashboard_parser
 

@@ -112,9 +112,7 @@ class Dashboard:
         self.graph_tick = -1
         self.logged_states = 0
         self.lag_s: list[float] = []
-        self._dec: dict[Any, Decoder] = {
-            k: Decoder(k) for k in (AgentState, Reference, Metrics, Event, Control, Clock)
-        }
+        self._dec: dict[Any, Decoder] = {k: Decoder(k) for k in (AgentState, Reference, Metrics, Event, Control, Clock)}
         self.clock = MissionClock()
         self._subs: list[Any] = []
         self._blueprint_for = 0

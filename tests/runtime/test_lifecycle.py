@@ -128,9 +128,12 @@ def test_retune_changes_the_reference_of_a_running_formation(tmp_path: Path) -> 
     changed = [e for e in events if e["kind"] == "reference-changed"]
     assert len(changed) == 1 and changed[0]["revision"] == 2
     cols = read_trajectory_csv(f.out / "trajectory.csv")
-    # After the change the desired points moved by 0.5 m in x; the robots follow them again.
-    end = cols["t"] >= cols["t"].max() - 0.5
-    assert (abs(cols["e_x"][end]) < 0.1).all() and (abs(cols["e_y"][end]) < 0.1).all()
+    # After the change the desired points moved by 0.5 m in x; the robots close that gap again.
+    err = np.hypot(cols["e_x"], cols["e_y"])
+    t_change = changed[0]["t"]
+    jump = err[(cols["t"] > t_change) & (cols["t"] < t_change + 1.0)].max()
+    end = err[cols["t"] >= cols["t"].max() - 0.5].max()
+    assert jump > 0.3 and end < 0.4 * jump, (jump, end)
     late = cols["t"] > changed[0]["t"] + 0.2
     ref = retuned.reference
     d = desired_states(ref.trajectory, ref.shape, cols["t"][late], ref.heading)

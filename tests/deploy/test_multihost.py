@@ -1,0 +1,160 @@
+"""A formation across hosts in network namespaces: router, two agent hosts, supervisor+dashboard.
+
+Partitions (a host's link down for 5 s) and a router restart: the others drop the cut agents
+within the lease, nothing crashes, and after the heal everyone rejoins and the formation re-forms.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swarm.results import read_trajectory_csv
+
+from .netns import NamespaceNet, available
+
+REPO = Path(__file__).resolve().parents[2]
+PY = sys.executable
+CLIENT = str(REPO / "deploy" / "zenoh" / "client.json5")
+LEASE_S = 1.0  # deploy/zenoh/*.json5: transport/link/tx/lease
+
+pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}")
+
+
+class Deployment:
+    def __init__(self, net: NamespaceNet, tmp: Path, duration: float) -> None:
+        self.net, self.tmp = net, tmp
+        self.out = tmp / "run"
+        self.router_ep = f"tcp/{net.addresses['r']}:7447"
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.start_router()
+        client = ["--zenoh-config", CLIENT, "--connect", self.router_ep, "--formation", "demo"]
+        self.start(
+            "s",
+            "supervisor",
+            [
+                PY,
+                "-m",
+                "agents.supervisor",
+                "demo-switching",
+                "--mode",
+                "realtime",
+                "--duration",
+                str(duration),
+                "--out",
+                str(self.out),
+                *client,
+            ],
+        )
+        self.start("s", "dashboard", [PY, "-m", "agents.dashboard", "--save", str(tmp / "dash.rrd"), *client])
+        for i in (1, 2, 3):
+            self.start("a", f"agent-{i}", [PY, "-m", "agents.robot", "demo-switching", "--id", str(i), *client])
+        for i in (4, 5, 6):
+            self.start("b", f"agent-{i}", [PY, "-m", "agents.robot", "demo-switching", "--id", str(i), *client])
+
+    def start(self, host: str, name: str, cmd: list[str]) -> None:
+        log = (self.tmp / f"{name}.log").open("ab")
+        self.procs[name] = self.net.run(host, cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(REPO))
+
+    def start_router(self) -> None:
+        self.start("r", "router", [PY, "-m", "agents.router", "--listen", self.router_ep])
+
+    def log(self, name: str) -> str:
+        return (self.tmp / f"{name}.log").read_text(errors="replace")
+
+    def wait_started(self, timeout: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout
+        while "run starts" not in self.log("supervisor"):
+            assert time.monotonic() < deadline, self.log("supervisor")
+            for name, p in self.procs.items():
+                assert p.poll() is None, (name, self.log(name))
+            time.sleep(0.2)
+
+    def finish(self, timeout: float) -> dict[str, int | None]:
+        codes: dict[str, int | None] = {}
+        codes["supervisor"] = self.procs["supervisor"].wait(timeout=timeout)
+        for name, p in self.procs.items():
+            if name == "router":
+                continue
+            try:
+                codes[name] = p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                codes[name] = None
+        self.procs["router"].send_signal(signal.SIGTERM)
+        codes["router"] = self.procs["router"].wait(timeout=30)
+        return codes
+
+    def events(self) -> list[dict]:
+        return [json.loads(x) for x in (self.out / "events.jsonl").read_text().splitlines() if x]
+
+    def summary(self) -> dict:
+        return json.loads((self.out / "summary.json").read_text())
+
+
+def last_sample_before(cols: dict, agent: int, t: float) -> float:
+    mask = (cols["agent"] == agent) & (cols["t"] < t)
+    return float(cols["t"][mask].max())
+
+
+def check_reformed(d: Deployment, codes: dict[str, int | None]) -> None:
+    assert all(c == 0 for c in codes.values()), (codes, {n: d.log(n)[-2000:] for n, c in codes.items() if c})
+    m = d.summary()["metrics"]
+    assert max(m["final_e_norm_m"]) < 0.1, m["final_e_norm_m"]
+    assert m["I_final"] < 0.05 * m["I_peak"]
+
+
+def test_partition_of_an_agent_host(tmp_path: Path) -> None:
+    with NamespaceNet(["r", "a", "b", "s"]) as net:
+        d = Deployment(net, tmp_path, duration=45.0)
+        try:
+            d.wait_started()
+            time.sleep(12.0)
+            net.link("a", up=False)
+            time.sleep(5.0)
+            net.link("a", up=True)
+            codes = d.finish(timeout=120)
+        finally:
+            for p in d.procs.values():
+                if p.poll() is None:
+                    p.kill()
+        events = d.events()
+        cols = read_trajectory_csv(d.out / "trajectory.csv")
+        for agent in (1, 2, 3):
+            left = [e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]]
+            assert left, f"agent {agent} was never dropped"
+            silent_from = last_sample_before(cols, agent, left[0])
+            assert left[0] - silent_from <= LEASE_S + 1.0, (agent, left[0] - silent_from)
+            assert any(e["kind"] == "agent-joined" and e["agents"] == [agent] and e["t"] > left[0] for e in events)
+        for agent in (4, 5, 6):  # the other host never lost the router
+            assert not any(e["kind"] == "agent-left" and e["agents"] == [agent] for e in events)
+        check_reformed(d, codes)
+
+
+def test_router_restart(tmp_path: Path) -> None:
+    with NamespaceNet(["r", "a", "b", "s"]) as net:
+        d = Deployment(net, tmp_path, duration=40.0)
+        try:
+            d.wait_started()
+            time.sleep(10.0)
+            d.procs["router"].send_signal(signal.SIGTERM)
+            assert d.procs["router"].wait(timeout=30) == 0
+            time.sleep(2.0)
+            d.start_router()
+            codes = d.finish(timeout=120)
+        finally:
+            for p in d.procs.values():
+                if p.poll() is None:
+                    p.kill()
+        events = d.events()
+        for agent in range(1, 7):
+            left = [e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]]
+            assert left and any(
+                e["kind"] == "agent-joined" and e["agents"] == [agent] and e["t"] > left[0] for e in events
+            ), agent
+        check_reformed(d, codes)
