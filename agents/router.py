@@ -10,12 +10,11 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
-from pathlib import Path
 
 from agents.common import add_zenoh_options, pick, session_config, setup_logging
 from swarm.runtime.transport import open_session
 
-DEFAULT_ROUTER_CONFIG = Path(__file__).resolve().parent.parent / "deploy" / "zenoh" / "router.json5"
+DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
 
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -28,10 +27,10 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
 def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = None) -> int:
     args = args or build_parser().parse_args(argv)
     setup_logging(args.log_level)
-    if not pick(args.zenoh_config, "SWARM_ZENOH_CONFIG", None):
-        args.zenoh_config = str(DEFAULT_ROUTER_CONFIG)
     args.zenoh_mode = args.zenoh_mode or "router"
-    conf = session_config(args, [], None)
+    # Without a config file: swarm's embedded one (no multicast) in router mode on DEFAULT_LISTEN.
+    default_listen = None if pick(args.zenoh_config, "SWARM_ZENOH_CONFIG", None) else [DEFAULT_LISTEN]
+    conf = session_config(args, [], default_listen)
     session = open_session(conf)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

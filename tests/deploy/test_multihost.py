@@ -28,42 +28,37 @@ pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}"
 
 
 class Deployment:
-    def __init__(self, net: NamespaceNet, tmp: Path, duration: float) -> None:
-        self.net, self.tmp = net, tmp
+    """Router on host r, agents 1-3 on a and 4-6 on b, supervisor and dashboard on s.
+
+    secure: a directory of deploy/secure/make-configs.py output (mTLS + ACL), else plain TCP.
+    """
+
+    def __init__(self, net: NamespaceNet, tmp: Path, duration: float, secure: Path | None = None) -> None:
+        self.net, self.tmp, self.secure = net, tmp, secure
         self.out = tmp / "run"
-        self.router_ep = f"tcp/{net.addresses['r']}:7447"
+        scheme = "tls" if secure else "tcp"
+        self.router_ep = f"{scheme}/{net.addresses['r']}:7447"
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.start_router()
-        client = ["--zenoh-config", CLIENT, "--connect", self.router_ep, "--formation", "demo"]
-        self.start(
-            "s",
-            "supervisor",
-            [
-                PY,
-                "-m",
-                "agents.supervisor",
-                "demo-switching",
-                "--mode",
-                "realtime",
-                "--duration",
-                str(duration),
-                "--out",
-                str(self.out),
-                *client,
-            ],
-        )
-        self.start("s", "dashboard", [PY, "-m", "agents.dashboard", "--save", str(tmp / "dash.rrd"), *client])
-        for i in (1, 2, 3):
-            self.start("a", f"agent-{i}", [PY, "-m", "agents.robot", "demo-switching", "--id", str(i), *client])
-        for i in (4, 5, 6):
-            self.start("b", f"agent-{i}", [PY, "-m", "agents.robot", "demo-switching", "--id", str(i), *client])
+        sup = [PY, "-m", "agents.supervisor", "demo-switching", "--mode", "realtime", "--duration", str(duration)]
+        self.start("s", "supervisor", [*sup, "--out", str(self.out), *self.client("supervisor")])
+        dash = [PY, "-m", "agents.dashboard", "--save", str(tmp / "dash.rrd")]
+        self.start("s", "dashboard", [*dash, *self.client("operator")])
+        for i in range(1, 7):
+            agent = [PY, "-m", "agents.robot", "demo-switching", "--id", str(i)]
+            self.start("a" if i <= 3 else "b", f"agent-{i}", [*agent, *self.client(f"agent-{i}")])
+
+    def client(self, identity: str) -> list[str]:
+        conf = str(self.secure / f"{identity}.json5") if self.secure else CLIENT
+        return ["--zenoh-config", conf, "--connect", self.router_ep, "--formation", "demo"]
 
     def start(self, host: str, name: str, cmd: list[str]) -> None:
         log = (self.tmp / f"{name}.log").open("ab")
         self.procs[name] = self.net.run(host, cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(REPO))
 
     def start_router(self) -> None:
-        self.start("r", "router", [PY, "-m", "agents.router", "--listen", self.router_ep])
+        conf = ["--zenoh-config", str(self.secure / "router.json5")] if self.secure else []
+        self.start("r", "router", [PY, "-m", "agents.router", *conf, "--listen", self.router_ep])
 
     def log(self, name: str) -> str:
         return (self.tmp / f"{name}.log").read_text(errors="replace")
@@ -157,4 +152,51 @@ def test_router_restart(tmp_path: Path) -> None:
             assert left and any(
                 e["kind"] == "agent-joined" and e["agents"] == [agent] and e["t"] > left[0] for e in events
             ), agent
+        check_reformed(d, codes)
+
+
+def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) -> None:
+    """mTLS + ACL: an agent cannot perturb, a client without the CA cannot join, the formation runs."""
+    certs, config = tmp_path / "certs", tmp_path / "config"
+    sans = "DNS:router,DNS:localhost,IP:10.77.0.1"
+    subprocess.run(["bash", str(REPO / "deploy/secure/make-certs.sh"), str(certs), "6", sans], check=True)
+    subprocess.run([PY, str(REPO / "deploy/secure/make-configs.py"), "--certs", str(certs), "--router",
+                    "tls/10.77.0.1:7447", "--out", str(config)], check=True)
+    with NamespaceNet(["r", "a", "b", "s"]) as net:
+        d = Deployment(net, tmp_path, duration=35.0, secure=config)
+        try:
+            d.wait_started()
+            time.sleep(4.0)
+
+            def perturb_as(identity: str) -> subprocess.CompletedProcess[str]:
+                cmd = ["ip", "netns", "exec", net.ns("a"), PY, "-m", "swarm.cli", "perturb", "--agent", "1",
+                       "--dx", "0.3", "--dy", "0", "--timeout", "4", *d.client(identity)]
+                return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=REPO)
+
+            refused = perturb_as("agent-3")
+            assert refused.returncode == 1, refused.stdout + refused.stderr
+            allowed = perturb_as("operator")
+            assert allowed.returncode == 0, allowed.stdout + allowed.stderr
+
+            # A client that does not trust the formation's CA cannot open a session to the router.
+            stranger = json.loads((config / "operator.json5").read_text())
+            del stranger["transport"]["link"]["tls"]
+            stranger["connect"].update({"timeout_ms": 3000, "exit_on_failure": True})
+            (tmp_path / "stranger.json5").write_text(json.dumps(stranger))
+            probe = (
+                "import sys, zenoh\n"
+                f"c = zenoh.Config.from_file({str(tmp_path / 'stranger.json5')!r})\n"
+                "try:\n    zenoh.open(c)\nexcept Exception as e:\n    print('refused', e)\n    sys.exit(3)\n"
+                "print('joined')\n"
+            )
+            p = subprocess.run(["ip", "netns", "exec", net.ns("a"), PY, "-c", probe], capture_output=True,
+                               text=True, timeout=60)
+            assert p.returncode == 3 and "refused" in p.stdout, p.stdout + p.stderr
+            codes = d.finish(timeout=120)
+        finally:
+            for proc in d.procs.values():
+                if proc.poll() is None:
+                    proc.kill()
+        perturbations = [e for e in d.events() if e["kind"] == "perturbation" and e.get("source") == "command"]
+        assert len(perturbations) == 1  # the operator's, not the agent's
         check_reformed(d, codes)
