@@ -36,17 +36,34 @@ LINK = {"lease": 1000, "keep_alive": 4}
 def router(certs: Path, agents: int) -> dict[str, object]:
     ids = [f"agent-{i}" for i in range(1, agents + 1)]
     rules: list[dict[str, object]] = [
-        {"id": "no-commands", "permission": "deny", "flows": ["ingress"], "messages": ["put", "delete", "query"],
-         "key_exprs": ["swarm/*/cmd/**", "swarm/*/agent/*/cmd/**"]},
-        {"id": "no-supervisor-keys", "permission": "deny", "flows": ["ingress"], "messages": ["put", "delete"],
-         "key_exprs": [f"swarm/*/{k}" for k in SUPERVISOR_KEYS]},
+        {
+            "id": "no-commands",
+            "permission": "deny",
+            "flows": ["ingress"],
+            "messages": ["put", "delete", "query"],
+            "key_exprs": ["swarm/*/cmd/**", "swarm/*/agent/*/cmd/**"],
+        },
+        {
+            "id": "no-supervisor-keys",
+            "permission": "deny",
+            "flows": ["ingress"],
+            "messages": ["put", "delete"],
+            "key_exprs": [f"swarm/*/{k}" for k in SUPERVISOR_KEYS],
+        },
     ]
     policies: list[dict[str, object]] = [{"rules": ["no-commands", "no-supervisor-keys"], "subjects": ids}]
     for i in range(1, agents + 1):
         others = [f"swarm/*/agent/{j}/**" for j in range(1, agents + 1) if j != i]
         if others:
-            rules.append({"id": f"only-own-keys-{i}", "permission": "deny", "flows": ["ingress"],
-                          "messages": ["put", "delete", "liveliness_token"], "key_exprs": others})
+            rules.append(
+                {
+                    "id": f"only-own-keys-{i}",
+                    "permission": "deny",
+                    "flows": ["ingress"],
+                    "messages": ["put", "delete", "liveliness_token"],
+                    "key_exprs": others,
+                }
+            )
             policies.append({"rules": [f"only-own-keys-{i}"], "subjects": [f"agent-{i}"]})
     return {
         "mode": "router",
@@ -66,8 +83,12 @@ def router(certs: Path, agents: int) -> dict[str, object]:
 def client(certs: Path, name: str, endpoint: str) -> dict[str, object]:
     return {
         "mode": "client",
-        "connect": {"endpoints": [endpoint], "timeout_ms": -1, "exit_on_failure": False,
-                    "retry": {"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2}},
+        "connect": {
+            "endpoints": [endpoint],
+            "timeout_ms": -1,
+            "exit_on_failure": False,
+            "retry": {"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2},
+        },
         "scouting": {"multicast": {"enabled": False}},
         "transport": {"link": {"tx": LINK, "tls": tls(certs, name, listen=False)}},
     }

@@ -160,8 +160,19 @@ def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) ->
     certs, config = tmp_path / "certs", tmp_path / "config"
     sans = "DNS:router,DNS:localhost,IP:10.77.0.1"
     subprocess.run(["bash", str(REPO / "deploy/secure/make-certs.sh"), str(certs), "6", sans], check=True)
-    subprocess.run([PY, str(REPO / "deploy/secure/make-configs.py"), "--certs", str(certs), "--router",
-                    "tls/10.77.0.1:7447", "--out", str(config)], check=True)
+    subprocess.run(
+        [
+            PY,
+            str(REPO / "deploy/secure/make-configs.py"),
+            "--certs",
+            str(certs),
+            "--router",
+            "tls/10.77.0.1:7447",
+            "--out",
+            str(config),
+        ],
+        check=True,
+    )
     with NamespaceNet(["r", "a", "b", "s"]) as net:
         d = Deployment(net, tmp_path, duration=35.0, secure=config)
         try:
@@ -169,8 +180,25 @@ def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) ->
             time.sleep(4.0)
 
             def perturb_as(identity: str) -> subprocess.CompletedProcess[str]:
-                cmd = ["ip", "netns", "exec", net.ns("a"), PY, "-m", "swarm.cli", "perturb", "--agent", "1",
-                       "--dx", "0.3", "--dy", "0", "--timeout", "4", *d.client(identity)]
+                cmd = [
+                    "ip",
+                    "netns",
+                    "exec",
+                    net.ns("a"),
+                    PY,
+                    "-m",
+                    "swarm.cli",
+                    "perturb",
+                    "--agent",
+                    "1",
+                    "--dx",
+                    "0.3",
+                    "--dy",
+                    "0",
+                    "--timeout",
+                    "4",
+                    *d.client(identity),
+                ]
                 return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=REPO)
 
             refused = perturb_as("agent-3")
@@ -189,8 +217,9 @@ def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) ->
                 "try:\n    zenoh.open(c)\nexcept Exception as e:\n    print('refused', e)\n    sys.exit(3)\n"
                 "print('joined')\n"
             )
-            p = subprocess.run(["ip", "netns", "exec", net.ns("a"), PY, "-c", probe], capture_output=True,
-                               text=True, timeout=60)
+            p = subprocess.run(
+                ["ip", "netns", "exec", net.ns("a"), PY, "-c", probe], capture_output=True, text=True, timeout=60
+            )
             assert p.returncode == 3 and "refused" in p.stdout, p.stdout + p.stderr
             codes = d.finish(timeout=120)
         finally:
