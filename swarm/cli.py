@@ -7,9 +7,10 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from swarm.exceptions import SwarmError
+from swarm.laws import LawName
 
 
 def _scenario_with_options(args: argparse.Namespace) -> Any:
@@ -195,6 +196,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return int(module.main(args.rest))
 
 
+def cmd_host(args: argparse.Namespace) -> int:
+    from agents.host import main
+
+    return main(args=args)
+
+
 def cmd_router(args: argparse.Namespace) -> int:
     from agents.router import main
 
@@ -296,17 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--dt", type=float, help="tick (discrete) or output grid (continuous) period [s]")
     sp.add_argument("--duration", type=float, help="run length [s]")
     sp.add_argument("--graph", help="none | chain | ring | all-to-all | range:RADIUS[:HYSTERESIS]")
-    sp.add_argument(
-        "--law",
-        choices=(
-            "tracking-coordination",
-            "angular-synchronisation",
-            "pure-coordination",
-            "leader-follower",
-            "saturated",
-            "saturated-pure-coordination",
-        ),
-    )
+    sp.add_argument("--law", choices=get_args(LawName))
     sp.add_argument("--normaliser", choices=("thesis", "per-edge"), help="saturated laws' coupling normaliser")
     sp.add_argument(
         "--allow",
@@ -342,6 +339,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("report", help="thesis-style figures and a markdown summary of a recorded run")
     sp.add_argument("run_dir")
     sp.set_defaults(func=cmd_report)
+
+    from agents.host import build_parser as host_parser
+
+    sp = sub.add_parser("host", help="run several robot agents in one process")
+    host_parser(sp)
+    sp.set_defaults(func=cmd_host)
 
     from agents.router import build_parser as router_parser
 

@@ -252,14 +252,21 @@ class Agent:
         )
         self.publisher = s.declare_publisher(k.state(self.id))
 
-    def _refuse_duplicate(self) -> None:
-        replies = self.session.liveliness().get(self.keys.alive(self.id), timeout=1.0)
-        for reply in replies:
-            if reply.ok is not None:
-                raise AgentRefused(
-                    f"agent {self.id} is already running in formation {self.keys.formation!r} (its liveliness "
-                    f"token {self.keys.alive(self.id)} exists): stop it first or start this one with another --id"
-                )
+    def _refuse_duplicate(self, alive_per_supervisor: list[int]) -> None:
+        """Refuse to run beside a live agent with our id.
+
+        The supervisor's view (sent with the reference) is authoritative: a fresh session may not
+        have reached every peer yet, so a liveliness query alone can miss a running twin.
+        """
+        found = self.id in alive_per_supervisor
+        if not found:
+            replies = self.session.liveliness().get(self.keys.alive(self.id), timeout=1.0)
+            found = any(reply.ok is not None for reply in replies)
+        if found:
+            raise AgentRefused(
+                f"agent {self.id} is already running in formation {self.keys.formation!r} (its liveliness "
+                f"token {self.keys.alive(self.id)} exists): stop it first or start this one with another --id"
+            )
 
     async def _fetch_reference(self, timeout_s: float) -> None:
         deadline = self.mono() + timeout_s
@@ -270,6 +277,7 @@ class Agent:
                 if reply.ok is not None:
                     self._on_reference(bytes(reply.ok.payload.to_bytes()))
             if self.pending_reference is not None:
+                self._refuse_duplicate(self.pending_reference.alive)
                 break
             if self.mono() > deadline:
                 raise AgentRefused(f"no supervisor answered on {self.keys.reference} within {timeout_s:g} s")
@@ -566,11 +574,11 @@ class Agent:
 
     async def run(self, reference_timeout_s: float = 60.0) -> None:
         loop = asyncio.get_running_loop()
-        self._refuse_duplicate()
         self._declare(loop)
-        self.token = self.session.liveliness().declare_token(self.keys.alive(self.id))
+        self.token: Any = None
         try:
-            await self._fetch_reference(reference_timeout_s)
+            await self._fetch_reference(reference_timeout_s)  # refuses a duplicate id first
+            self.token = self.session.liveliness().declare_token(self.keys.alive(self.id))
             assert self.view is not None and self.plant is not None
             q, e, th_e, _, _ = self._own_errors(0.0)
             self._publish(-1, 0.0, q, e, th_e)  # hello: ready for tick 0
@@ -589,7 +597,8 @@ class Agent:
                 pass
         self._entities.clear()
         try:
-            self.token.undeclare()
+            if self.token is not None:
+                self.token.undeclare()
         except Exception:
             pass
 

@@ -50,6 +50,7 @@ class Reference(msgspec.Struct, kw_only=True):
     scenario_json: str
     mode: str = "lockstep"
     period_s: float = 0.0  # lockstep tick or realtime loop period
+    alive: list[int] = []  # agents the supervisor sees alive (in query replies)
 
 
 class Tick(msgspec.Struct, kw_only=True):

@@ -170,7 +170,9 @@ class Supervisor:
         self.changed.set()
 
     def _on_reference_query(self, query: Any) -> None:
-        query.reply(self.keys.reference, encode(self.reference_message()))
+        msg = self.reference_message()
+        msg.alive = sorted(self.alive)
+        query.reply(self.keys.reference, encode(msg))
         query.drop()
 
     def _on_perturb_query(self, query: Any, payload: bytes) -> None:

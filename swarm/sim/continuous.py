@@ -12,13 +12,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from swarm.geometry import FloatArray, wrap_angle
-from swarm.graph import BoolArray, range_graph
+from swarm.graph import BoolArray
 from swarm.plant import unicycle_rate
 from swarm.reference import desired_states
 from swarm.scenario import RangeGraph, Scenario
-from swarm.sim.discrete import graph_events
 from swarm.sim.run import Run
-from swarm.sim.tick import formation_tick, tick_of
+from swarm.sim.tick import at_tick_boundary, formation_tick, perturbations_by_tick
 
 RTOL = 1e-12
 ATOL = 1e-13
@@ -41,9 +40,7 @@ def simulate_continuous(scenario: Scenario) -> Run:
 
     # The integration restarts at perturbation ticks (and at every tick for a range graph,
     # whose edges are held between ticks) and at the reference's breakpoints.
-    perturb_at: dict[int, list[tuple[int, float, float]]] = {}
-    for p in scenario.perturbations:
-        perturb_at.setdefault(tick_of(p.t_s, dt), []).append((p.agent - 1, p.dx_m, p.dy_m))
+    perturb_at = perturbations_by_tick(scenario.perturbations, dt)
     restart = set(range(steps + 1)) if isinstance(graph, RangeGraph) else {0, *perturb_at}
     stops = sorted(
         {float(times[k]) for k in restart if k <= steps}
@@ -61,17 +58,9 @@ def simulate_continuous(scenario: Scenario) -> Run:
         k = int(round(ta / dt))
         if abs(k * dt - ta) < 1e-12 and k in restart:
             q = x.reshape(n, 3).copy()
-            for idx, dx, dy in perturb_at.get(k, []):
-                q[idx, 0] += dx
-                q[idx, 1] += dy
-                run.events.append({"t": ta, "kind": "perturbation", "agents": [idx + 1], "dx_m": dx, "dy_m": dy})
-            x = q.ravel()
-            if isinstance(graph, RangeGraph):
-                adjacency = range_graph(q[:, :2], graph.radius_m, graph.hysteresis_m, previous)
-            assert adjacency is not None
-            if previous is None or not np.array_equal(previous, adjacency):
-                run.events.extend(graph_events(ta, previous, adjacency))
+            adjacency = at_tick_boundary(ta, q, perturb_at.get(k, []), graph, gains.adjacency, previous, run.events)
             previous = adjacency
+            x = q.ravel()
             states[k] = x
             adjacencies[k:] = adjacency
         if tb is None:
@@ -91,11 +80,5 @@ def simulate_continuous(scenario: Scenario) -> Run:
         q = states[k].reshape(n, 3).copy()
         q[:, 2] = wrap_angle(q[:, 2])
         r = formation_tick(law, gains, adjacencies[k], limits, q, des.p[k], des.theta[k], des.v[k], des.omega[k])
-        run.t[k] = times[k]
-        run.q[k] = q
-        run.p_d[k], run.theta_d[k] = des.p[k], des.theta[k]
-        run.e[k], run.theta_e[k] = r.e, r.theta_e
-        run.v[k], run.omega[k] = r.v, r.omega
-        run.v_applied[k], run.omega_applied[k] = r.v_applied, r.omega_applied
-        run.adjacency[k] = adjacencies[k]
+        run.record(k, float(times[k]), q, des.p[k], des.theta[k], r, adjacencies[k])
     return run

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,18 @@ class Run:
     @property
     def size(self) -> int:
         return int(self.q.shape[1])
+
+    def record(
+        self, k: int, t: float, q: FloatArray, p_d: FloatArray, theta_d: FloatArray, r: Any, adjacency: BoolArray
+    ) -> None:
+        """Store sample k: the state at t, its desired state, and the tick's result r (a TickResult)."""
+        self.t[k] = t
+        self.q[k] = q
+        self.p_d[k], self.theta_d[k] = p_d, theta_d
+        self.e[k], self.theta_e[k] = r.e, r.theta_e
+        self.v[k], self.omega[k] = r.v, r.omega
+        self.v_applied[k], self.omega_applied[k] = r.v_applied, r.omega_applied
+        self.adjacency[k] = adjacency
 
     @staticmethod
     def allocate(steps: int, n: int) -> Run:

@@ -13,10 +13,56 @@ import numpy as np
 
 from swarm.errors import heading_error, tracking_error
 from swarm.geometry import FloatArray
-from swarm.graph import BoolArray
+from swarm.graph import BoolArray, edge_list, range_graph
 from swarm.laws import LawConfig, LocalGains, LocalInputs
 from swarm.plant import ActuatorLimits
-from swarm.scenario import FormationGains
+from swarm.scenario import FormationGains, GraphSpec, Perturbation, RangeGraph
+
+
+def perturbations_by_tick(perturbations: list[Perturbation], dt_s: float) -> dict[int, list[tuple[int, float, float]]]:
+    """Scheduled displacements as {tick: [(0-based index, dx, dy)]}, each at the first t_k >= t_p."""
+    due: dict[int, list[tuple[int, float, float]]] = {}
+    for p in perturbations:
+        due.setdefault(tick_of(p.t_s, dt_s), []).append((p.agent - 1, p.dx_m, p.dy_m))
+    return due
+
+
+def at_tick_boundary(
+    t: float,
+    q: FloatArray,
+    displacements: list[tuple[int, float, float]],
+    graph: GraphSpec,
+    fixed: BoolArray | None,
+    previous: BoolArray | None,
+    events: list[dict[str, object]],
+) -> BoolArray:
+    """What happens at t_k before u_k: due perturbations move robots (q in place), the graph updates.
+
+    Returns the adjacency in force from t_k; perturbation and edge events are appended to `events`.
+    """
+    for idx, dx, dy in displacements:
+        q[idx, 0] += dx
+        q[idx, 1] += dy
+        events.append({"t": t, "kind": "perturbation", "agents": [idx + 1], "dx_m": dx, "dy_m": dy})
+    if isinstance(graph, RangeGraph):
+        adjacency = range_graph(q[:, :2], graph.radius_m, graph.hysteresis_m, previous)
+    else:
+        assert fixed is not None
+        adjacency = fixed
+    if previous is None or not np.array_equal(previous, adjacency):
+        events.extend(graph_events(t, previous, adjacency))
+    return adjacency
+
+
+def graph_events(t: float, before: BoolArray | None, after: BoolArray) -> list[dict[str, object]]:
+    """edge-added / edge-removed events between two adjacencies (robot ids 1-based)."""
+    if before is None:
+        before = np.zeros_like(after)
+    out: list[dict[str, object]] = []
+    for kind, adj in (("edge-added", after & ~before), ("edge-removed", before & ~after)):
+        for i, j in edge_list(adj):
+            out.append({"t": t, "kind": kind, "agents": [i + 1, j + 1]})
+    return out
 
 
 def tick_of(t_s: float, dt_s: float) -> int:

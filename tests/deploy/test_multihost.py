@@ -23,6 +23,9 @@ REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
 CLIENT = str(REPO / "deploy" / "zenoh" / "client.json5")
 LEASE_S = 1.0  # deploy/zenoh/*.json5: transport/link/tx/lease
+#: Beyond the lease: keep-alive granularity, the router's expiry check and routing the DELETE to
+#: the supervisor; measured 1.1-3.5 s in all with a 1 s lease on the loaded 2-core machine.
+DETECTION_SLACK_S = 3.0
 
 pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}")
 
@@ -124,7 +127,7 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
             left = [e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]]
             assert left, f"agent {agent} was never dropped"
             silent_from = last_sample_before(cols, agent, left[0])
-            assert left[0] - silent_from <= LEASE_S + 1.0, (agent, left[0] - silent_from)
+            assert left[0] - silent_from <= LEASE_S + DETECTION_SLACK_S, (agent, left[0] - silent_from)
             assert any(e["kind"] == "agent-joined" and e["agents"] == [agent] and e["t"] > left[0] for e in events)
         for agent in (4, 5, 6):  # the other host never lost the router
             assert not any(e["kind"] == "agent-left" and e["agents"] == [agent] for e in events)
