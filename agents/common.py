@@ -11,6 +11,8 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+import zenoh
+
 from swarm.runtime.transport import zenoh_config
 
 
@@ -56,6 +58,7 @@ def setup_logging(level: str | None) -> None:
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
         stream=sys.stderr,
     )
+    zenoh.init_log_from_env_or("error")  # Zenoh's own log: RUST_LOG=zenoh=debug etc.
 
 
 def install_stop_handlers(loop: asyncio.AbstractEventLoop, stop: Callable[[], None]) -> None:

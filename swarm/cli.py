@@ -184,7 +184,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHMARKS = ("dashboard",)
+BENCHMARKS = ("dashboard", "latency", "scale", "lockstep", "fidelity", "fastrt")
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -228,16 +228,26 @@ def cmd_supervisor(args: argparse.Namespace) -> int:
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from swarm.conditions import enforce
-    from swarm.demo import switching_demo
+    from swarm.demo import lattice_demo, switching_demo
     from swarm.runtime.launcher import launch
-    from swarm.scenario import load_scenario
+    from swarm.scenario import RangeGraph, load_scenario
 
     if args.scenario in (None, "demo-switching"):
         s = switching_demo(args.n or 6, duration_s=args.duration or 40.0)
+    elif args.scenario == "demo-lattice":
+        s = lattice_demo(args.n or 36, duration_s=args.duration or 30.0)
     else:
         s = load_scenario(args.scenario)
         if args.n is not None and args.n != s.size:
-            raise SwarmError(f"scenario {s.name!r} has {s.size} robots; -n resizes only the default demo")
+            raise SwarmError(f"scenario {s.name!r} has {s.size} robots; -n resizes only the generated demos")
+    if args.cell is not None:
+        if not isinstance(s.graph, RangeGraph):
+            raise SwarmError(f"--cell partitions the key space by range: scenario {s.name!r} has a fixed graph")
+        try:
+            s = s.replace(graph={**s.graph.model_dump(), "cell_m": args.cell})
+        except ValueError as exc:
+            msg = exc.errors()[0]["msg"] if hasattr(exc, "errors") else str(exc)
+            raise SwarmError(f"--cell {args.cell:g}: {msg}") from exc
     mode = args.mode
     period = args.dt if args.dt is not None else (s.dt_s if mode == "lockstep" else 0.02)
     check = s.replace(dt_s=period, duration_s=args.duration or s.duration_s)
@@ -262,6 +272,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         allow=tuple(args.allow or ()),
         status=not args.quiet,
         dashboard=dashboard,
+        hosts=args.hosts,
     )
     for f in result.failures:
         print(f"swarm launch: {f}", file=sys.stderr)
@@ -368,13 +379,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("launch", help="start the supervisor and every agent on this host")
     sp.add_argument("scenario", nargs="?", help="scenario (default: the switching-graph demo)")
-    sp.add_argument("-n", type=int, help="number of robots of the default demo (default 6)")
+    sp.add_argument("-n", type=int, help="number of robots of a generated demo (demo-switching: 6, demo-lattice: 36)")
     sp.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
     sp.add_argument("--duration", type=float, help="run length [s]")
     sp.add_argument("--dt", type=float, help="lockstep tick / realtime loop period [s] (realtime default 0.02)")
     sp.add_argument("--out", help="results directory (default runs/<scenario>-<mode>)")
     sp.add_argument("--allow", nargs="*", metavar="CONDITION")
     sp.add_argument("--quiet", action="store_true", help="no live status table")
+    sp.add_argument("--hosts", type=int, default=0, help="run the robots in this many `swarm host` processes")
+    sp.add_argument(
+        "--cell", type=float, metavar="M", help="range-partitioned state keys with cells of M metres (range graphs)"
+    )
     sp.add_argument("--dashboard", action="store_true", help="also run the Rerun dashboard")
     sp.add_argument("--save", metavar="FILE.rrd", help="dashboard: record to this file (default OUT/dashboard.rrd)")
     sp.add_argument("--serve", action="store_true", help="dashboard: serve gRPC and the web viewer on 127.0.0.1")

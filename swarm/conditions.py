@@ -18,7 +18,7 @@ from swarm.geometry import FloatArray
 from swarm.graph import complete_graph, is_connected
 from swarm.reference import desired_states
 from swarm.scenario import FormationGains, RangeGraph, Scenario
-from swarm.stability import StabilityLimit, formation_stability_limit
+from swarm.stability import StabilityLimit, formation_stability_limit, local_stability_limit
 
 #: Condition ids, with what each means.
 CONDITIONS: dict[str, str] = {
@@ -105,6 +105,8 @@ def stability_limit(s: Scenario) -> StabilityLimit:
     """The formation's sampled-data limit; a range graph is taken at its densest (all pairs)."""
     g = s.formation_gains()
     law = s.law
+    if isinstance(s.graph, RangeGraph) and s.graph.max_degree is not None:
+        return degree_bounded_stability_limit(s, g, s.graph.max_degree)
     return formation_stability_limit(
         g.c_e,
         worst_case_pairs(s, g),
@@ -113,6 +115,32 @@ def stability_limit(s: Scenario) -> StabilityLimit:
         position_slope=law.position_slope,
         heading_sync=law.name == "angular-synchronisation",
     )
+
+
+def top_pair_gains(pair: FloatArray, k: int) -> FloatArray:
+    """Per robot and axis, its k largest pair gains (pair (N, N, 2) -> (N, min(k, N), 2))."""
+    ordered = -np.sort(-pair, axis=1)
+    return ordered[:, : min(k, pair.shape[1])]
+
+
+def degree_bounded_stability_limit(s: Scenario, g: FormationGains, k: int) -> StabilityLimit:
+    """Every graph with at most k neighbours per robot: the worst robot's Gershgorin row bound."""
+    law = s.law
+    pair = g.pair_sigma * (1 - np.eye(s.size))[..., None]
+    theta = g.pair_theta * (1 - np.eye(s.size))
+    heading = law.heading_slope(g.c_theta)
+    limits = [
+        local_stability_limit(
+            g.c_e[i],
+            top_pair_gains(pair, k)[i],
+            float(heading[i]),
+            -np.sort(-theta[i])[:k],
+            position_slope=law.position_slope,
+            heading_sync=law.name == "angular-synchronisation",
+        )
+        for i in range(s.size)
+    ]
+    return min(limits, key=lambda lim: lim.dt_max_s)
 
 
 def check(s: Scenario) -> list[Violation]:

@@ -62,3 +62,54 @@ def switching_demo(n: int = 6, duration_s: float = 40.0, seed: int = 7) -> Scena
         "allow_violations": ["4.49"],
     }
     return Scenario.model_validate(data)
+
+
+def lattice_demo(n: int = 36, duration_s: float = 30.0, spacing_m: float = 0.5, seed: int = 11) -> Scenario:
+    """A large formation for scale runs: N robots on a square lattice that drives east at 0.1 m/s.
+
+    Range 1.2 x spacing (0.05 m hysteresis): each robot couples with its up-to-4 lattice
+    neighbours, so the number in range stays small while N grows, and robots cross cell
+    boundaries as the formation moves (with graph.cell_m set, e.g. `swarm launch --cell 1`).
+    Robots start up to 0.1 spacing off their slot; robot 1 is displaced at t = 10 s.
+    """
+    if n < 2:
+        raise ValueError("the lattice demo needs at least 2 robots")
+    rng = np.random.default_rng(seed)
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    offsets = [(spacing_m * (k % cols - (cols - 1) / 2), spacing_m * ((rows - 1) / 2 - k // cols)) for k in range(n)]
+    start = (0.0, 0.0)
+    jitter = 0.1 * spacing_m
+    robots = [
+        {
+            "id": k + 1,
+            "initial": [
+                round(start[0] + ox + rng.uniform(-jitter, jitter), 4),
+                round(start[1] + oy + rng.uniform(-jitter, jitter), 4),
+                round(rng.uniform(-0.3, 0.3), 3),
+            ],
+        }
+        for k, (ox, oy) in enumerate(offsets)
+    ]
+    radius = 1.2 * spacing_m
+    data: dict[str, Any] = {
+        "name": "demo-lattice" if n == 36 else f"demo-lattice-{n}",
+        "description": f"{n} robots on a {cols} x {rows} lattice driving east; range graph; robot 1 displaced at 10 s",
+        "formation": "lattice",
+        "duration_s": duration_s,
+        "dt_s": 0.05,
+        "law": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.3}, "beta": {"kind": "tanh", "bound": 0.8}},
+        "limits": {"v_max_m_s": 1.0, "omega_max_rad_s": 2.5},
+        "reference": {
+            "trajectory": {"kind": "line", "start": list(start), "velocity_m_s": [0.1, 0.0]},
+            "shape": {"kind": "constant", "offsets_m": [list(o) for o in offsets]},
+        },
+        "robots": robots,
+        "gains": {"c_e": [1.0, 2.0], "c_sigma": [0.5, 1.0]},
+        # Lattice slots are 1 and 1.41 spacings apart: at most the 8 around a robot are in range.
+        "graph": {"kind": "range", "radius_m": radius, "hysteresis_m": 0.05, "max_degree": 8},
+        "perturbations": [{"t_s": 10.0, "agent": 1, "dx_m": 0.3 * spacing_m, "dy_m": -0.2 * spacing_m}],
+        "settle_tolerance_m": 0.02,
+        "allow_violations": ["4.49"],
+    }
+    return Scenario.model_validate(data)

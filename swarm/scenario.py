@@ -70,6 +70,24 @@ class RangeGraph(_Model):
     kind: Literal["range"] = "range"
     radius_m: float = Field(gt=0)
     hysteresis_m: float = Field(default=0.0, ge=0)
+    #: Range-partitioned key space (runtime only): state keys carry a square cell of this side and
+    #: each agent hears its own and the 8 adjacent cells. Must exceed radius + hysteresis; the
+    #: excess is the margin robots close in while a new cell's subscription takes effect.
+    cell_m: float | None = Field(default=None, gt=0)
+    #: The most neighbours a robot can have at once (e.g. 8 on a lattice). The sampled-stability
+    #: bound then takes each robot's max_degree largest pair gains (Gershgorin) instead of all
+    #: N - 1 pairs; agents count the ticks on which they had more (AgentState.degree_exceeded).
+    max_degree: int | None = Field(default=None, ge=1)
+
+    @model_validator(mode="after")
+    def _cell_covers_range(self) -> RangeGraph:
+        reach = self.radius_m + self.hysteresis_m
+        if self.cell_m is not None and self.cell_m <= reach:
+            raise ValueError(
+                f"cell_m = {self.cell_m:g} m must exceed radius_m + hysteresis_m = {reach:g} m, or a neighbour "
+                f"could sit two cells away; take e.g. cell_m = {1.5 * reach:g}"
+            )
+        return self
 
 
 GraphSpec = Annotated[FixedGraph | EdgeListGraph | RangeGraph, Field(discriminator="kind")]
@@ -150,6 +168,11 @@ class Scenario(_Model):
         for p in self.perturbations:
             if p.agent not in ids:
                 raise ValueError(f"perturbation at t = {p.t_s} names robot {p.agent}; robots are 1..{n}")
+        partitioned = isinstance(self.graph, RangeGraph) and self.graph.cell_m is not None
+        if partitioned and math.isinf(self.limits.actuator_limits().v_max_m_s):
+            raise ValueError(
+                "graph.cell_m (partitioned keys) needs a speed bound: set limits.v_max_m_s or a limits preset"
+            )
         if isinstance(self.graph, EdgeListGraph):
             for edge in self.graph.edges:
                 if not set(edge.between) <= ids:
@@ -243,7 +266,7 @@ def _scenario_dir() -> Path:
 
 
 #: Scenarios made by code rather than shipped as files (`swarm launch -n N` resizes them).
-GENERATED = ("demo-switching",)
+GENERATED = ("demo-switching", "demo-lattice")
 
 
 def list_scenarios() -> list[str]:
@@ -268,10 +291,10 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A shipped scenario by name (see `swarm scenarios`), or a TOML (or JSON) file by path."""
-    if str(name_or_path) == "demo-switching":
-        from swarm.demo import switching_demo
+    if str(name_or_path) in GENERATED:
+        from swarm.demo import lattice_demo, switching_demo
 
-        return switching_demo()
+        return switching_demo() if str(name_or_path) == "demo-switching" else lattice_demo()
     path = Path(name_or_path)
     if not path.exists() and path.suffix != ".toml" and path.parent == Path("."):
         path = _scenario_dir() / f"{name_or_path}.toml"

@@ -7,7 +7,8 @@ Writes router.json5 (TLS listener on 7447, mTLS, ACL) and one client config per 
 (supervisor.json5, operator.json5, agent-<i>.json5). Access control, by certificate common name:
 - agents may not put, delete or query on command keys (swarm/*/cmd/**, swarm/*/agent/*/cmd/**),
   nor put on the supervisor's keys (reference, tick, clock, control, metrics, events);
-- agent i may put (and hold a liveliness token) only under swarm/*/agent/i/**;
+- agent i may put (and hold a liveliness token) only under swarm/*/agent/i/** (and its
+  partitioned state keys swarm/*/cell/*/*/agent/i/**);
 - the supervisor and the operator keep the default: allow.
 """
 
@@ -30,7 +31,12 @@ def tls(certs: Path, name: str, listen: bool) -> dict[str, object]:
     }
 
 
-LINK = {"lease": 1000, "keep_alive": 4}
+#: As deploy/zenoh/*.json5: 1 s lease, and a dead link neither stalls routing nor outlives the lease.
+LINK = {
+    "lease": 1000,
+    "keep_alive": 4,
+    "queue": {"congestion_control": {"drop": {"wait_before_drop": 100}, "block": {"wait_before_close": 1000000}}},
+}
 
 
 def router(certs: Path, agents: int) -> dict[str, object]:
@@ -53,7 +59,13 @@ def router(certs: Path, agents: int) -> dict[str, object]:
     ]
     policies: list[dict[str, object]] = [{"rules": ["no-commands", "no-supervisor-keys"], "subjects": ids}]
     for i in range(1, agents + 1):
-        others = [f"swarm/*/agent/{j}/**" for j in range(1, agents + 1) if j != i]
+        # Flat and range-partitioned (swarm/<f>/cell/<cx>/<cy>/agent/<j>/state) agent keys.
+        others = [
+            key
+            for j in range(1, agents + 1)
+            if j != i
+            for key in (f"swarm/*/agent/{j}/**", f"swarm/*/cell/*/*/agent/{j}/**")
+        ]
         if others:
             rules.append(
                 {

@@ -43,7 +43,7 @@ from swarm.runtime.messages import (
     Tick,
     encode,
 )
-from swarm.runtime.neighbours import mutual, range_candidates
+from swarm.runtime.neighbours import Cell, cell_of, cells_around, mutual, range_candidates
 from swarm.runtime.transport import LoopBridge, payload_bytes
 from swarm.scenario import RangeGraph, Scenario
 from swarm.stability import local_stability_limit
@@ -96,6 +96,8 @@ class FormationView:
         )
         self.size = self.scenario.size
         self.limits = self.scenario.limits.actuator_limits()
+        graph = self.scenario.graph
+        self.max_degree = graph.max_degree if isinstance(graph, RangeGraph) else None
 
     def potential(self) -> set[int]:
         """Agents this robot may ever couple with."""
@@ -149,8 +151,20 @@ class Agent:
         self.loop_period_s = 0.0
         self.deadline_misses = 0
         self.nbr_age_max_s = 0.0
+        self.degree_exceeded = 0
+        self.rx_count = 0
+        self.rx_latency: deque[float] = deque(maxlen=4096)
+        self.nbr_ages: deque[float] = deque(maxlen=4096)
+        self._stats: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self._stats_at = (0.0, 0)
         self._decoders = {k: Decoder(k) for k in (AgentState, Reference, Tick, Clock, Control, Perturb)}
         self._entities: list[Any] = []
+        # State subscriptions: one on every agent's key (flat), or one per cell around ours.
+        self._state_cb: Callable[[Any], None] | None = None
+        self._flat_sub: Any = None
+        self._cell_subs: dict[Cell, Any] = {}
+        self.cell: Cell | None = None
+        self._cell_pub: tuple[Cell, Any] | None = None
 
     # ---- inbound data (all handlers run on the event loop thread) ----
 
@@ -176,12 +190,17 @@ class Agent:
             self._drop("unknown_sender")
             return
         peer = self.peers.setdefault(msg.agent, Peer())
+        if msg.seq == peer.last_seq and peer.latest is not None and peer.latest.tick == msg.tick:
+            return  # the same state again: a cell crossing puts it on both cells
         if msg.seq <= peer.last_seq:
             self._drop("stale")
             return
         peer.last_seq = msg.seq
         peer.history.append(msg)
         peer.received_at = self.mono()
+        self.rx_count += 1
+        if msg.sent_at > 0 and self.clock.ready:
+            self.rx_latency.append(self.clock.now() - msg.sent_at)
         self.changed.set()
 
     def _on_alive(self, key: str, kind: zenoh.SampleKind) -> None:
@@ -235,8 +254,8 @@ class Agent:
         s = self.session
         on_state = bridge.wrap(self._on_state)
         on_clock = bridge.wrap(self._on_clock)
+        self._state_cb = lambda smp: on_state(str(smp.key_expr), payload_bytes(smp))
         self._entities += [
-            s.declare_subscriber(k.all_states, lambda smp: on_state(str(smp.key_expr), payload_bytes(smp))),
             s.liveliness().declare_subscriber(k.all_alive, _kind_cb(bridge.wrap(self._on_alive)), history=True),
             s.declare_subscriber(k.reference, _payload_cb(bridge.wrap(self._on_reference))),
             s.declare_subscriber(k.tick, _payload_cb(bridge.wrap(self._on_tick))),
@@ -251,6 +270,57 @@ class Agent:
             )
         )
         self.publisher = s.declare_publisher(k.state(self.id))
+
+    # ---- state key space: flat, or range-partitioned cells that follow the robot ----
+
+    def _cell_m(self) -> float | None:
+        graph = self.view.scenario.graph if self.view else None
+        return graph.cell_m if isinstance(graph, RangeGraph) else None
+
+    def _follow_cells(self, q: np.ndarray) -> None:
+        """Subscribe to the states this robot needs: everyone's, or those of the 9 cells around it.
+
+        New cells are declared before old ones are undeclared; a robot in a newly heard cell is
+        more than cell_m away (outside range) until its states flow (scenario.RangeGraph.cell_m).
+        """
+        assert self._state_cb is not None
+        cell_m = self._cell_m()
+        if cell_m is None:
+            self.cell = None
+            if self._flat_sub is None:
+                self._flat_sub = self.session.declare_subscriber(self.keys.all_states, self._state_cb)
+            want: set[Cell] = set()
+        else:
+            self.cell = cell_of((float(q[0]), float(q[1])), cell_m)
+            want = cells_around(self.cell)
+            for c in want - set(self._cell_subs):
+                self._cell_subs[c] = self.session.declare_subscriber(self.keys.cell_states(c), self._state_cb)
+            if self._flat_sub is not None:
+                self._flat_sub.undeclare()
+                self._flat_sub = None
+        for c in set(self._cell_subs) - want:
+            self._cell_subs.pop(c).undeclare()
+
+    def _heard(self, s: AgentState) -> bool:
+        """Whether this robot still hears j's state key (always, with the flat key space)."""
+        cell_m = self._cell_m()
+        if cell_m is None or self.cell is None:
+            return True
+        return cell_of((s.x, s.y), cell_m) in cells_around(self.cell)
+
+    def _put_state(self, payload: bytes, xy: tuple[float, float]) -> None:
+        cell_m = self._cell_m()
+        if cell_m is None:
+            self.publisher.put(payload)
+            return
+        cell = cell_of(xy, cell_m)
+        if self._cell_pub is None or self._cell_pub[0] != cell:
+            old = self._cell_pub
+            self._cell_pub = (cell, self.session.declare_publisher(self.keys.cell_state(cell, self.id)))
+            if old is not None:  # the crossing tick goes out on both cells: no listener loses track
+                old[1].put(payload)
+                old[1].undeclare()
+        self._cell_pub[1].put(payload)
 
     def _refuse_duplicate(self, alive_per_supervisor: list[int]) -> None:
         """Refuse to run beside a live agent with our id.
@@ -317,11 +387,17 @@ class Agent:
         law = view.scenario.law
         nbrs = sorted(view.potential())
         idx = [j - 1 for j in nbrs]
+        pair_sigma, pair_theta = view.pair_sigma[idx], view.pair_theta[idx]
+        degree = view.max_degree
+        if degree is not None and degree < len(nbrs):  # at most `degree` at once: the largest gains
+            nbrs = nbrs[:degree]
+            pair_sigma = -np.sort(-pair_sigma, axis=0)[:degree]
+            pair_theta = -np.sort(-pair_theta)[:degree]
         lim = local_stability_limit(
             view.c_e,
-            view.pair_sigma[idx],
+            pair_sigma,
             float(law.heading_slope(np.array([view.c_theta]))[0]),
-            view.pair_theta[idx],
+            pair_theta,
             position_slope=law.position_slope,
             heading_sync=law.name == "angular-synchronisation",
         )
@@ -369,9 +445,23 @@ class Agent:
                 log.warning("agent %d: could not acknowledge a perturbation: %s", self.id, exc)
         self.pending_perturbations = keep
 
+    def _health(self) -> tuple[float, float, float, float]:
+        """(latency p50, p99, receive rate, neighbour-age p99), refreshed about once a second."""
+        now = self.mono()
+        t0, n0 = self._stats_at
+        if now - t0 >= 1.0:
+            lat = np.asarray(self.rx_latency) if self.rx_latency else np.zeros(1)
+            ages = np.asarray(self.nbr_ages) if self.nbr_ages else np.zeros(1)
+            rate = (self.rx_count - n0) / (now - t0) if t0 > 0 else 0.0
+            p50, p99 = np.percentile(lat, [50, 99])
+            self._stats = (float(p50), float(p99), float(rate), float(np.percentile(ages, 99)))
+            self._stats_at = (now, self.rx_count)
+        return self._stats
+
     def _publish(self, k: int, t: float, q: np.ndarray, e: np.ndarray, th_e: float) -> None:
         assert self.view is not None
         self.seq += 1
+        p50, p99, rate, age99 = self._health()
         msg = AgentState(
             agent=self.id,
             seq=self.seq,
@@ -394,8 +484,17 @@ class Agent:
             nbr_age_max_s=self.nbr_age_max_s,
             dropped=dict(self.dropped),
             mode=self.view.mode,
+            rx_latency_p50_s=p50,
+            rx_latency_p99_s=p99,
+            rx_rate_hz=rate,
+            nbr_age_p99_s=age99,
+            degree_exceeded=self.degree_exceeded,
         )
-        self.publisher.put(encode(msg))
+        self._follow_cells(q)
+        msg.cell = list(self.cell) if self.cell is not None else None
+        if self.clock.ready:
+            msg.sent_at = self.clock.now()
+        self._put_state(encode(msg), (float(q[0]), float(q[1])))
 
     def _law(
         self, e: np.ndarray, th_e: float, q: np.ndarray, v_d: float, w_d: float, nbrs: list[AgentState]
@@ -425,21 +524,54 @@ class Agent:
     def _step(self, k: int, v: float, w: float, nbrs: list[int], dt: float) -> None:
         assert self.plant is not None
         self.plant.command(v, w, dt)
+        self._count_degree(len(nbrs))
         self.last_input = (v, w)
         self.last_input_tick = k
         self.last_neighbours = nbrs
 
     # ---- lockstep ----
 
-    def _lockstep_required(self) -> set[int]:
-        assert self.view is not None
-        return self.view.potential() & self.alive
+    def _lockstep_required(self, k: int, xy: tuple[float, float], jumps: dict[int, float]) -> set[int]:
+        """Agents whose tick-k state this robot waits for.
 
-    async def _await_tick_states(self, k: int) -> dict[int, AgentState]:
+        Flat keys: every live agent it may couple with. Partitioned keys: those it may be in range
+        of at tick k, judged from their states of the last two ticks (each robot moves at most
+        v_max * dt per tick, plus a perturbation's jump). Any robot in a cell this agent has only
+        just subscribed to is more than cell_m - v_max * dt away, hence out of that reach.
+        """
+        assert self.view is not None
+        need = self.view.potential() & self.alive
+        graph = self.view.scenario.graph
+        if not isinstance(graph, RangeGraph) or graph.cell_m is None:
+            return need
+        v_max = self.view.limits.v_max_m_s
+        out = set()
+        for j in need:
+            peer = self.peers.get(j)
+            if peer is not None and peer.at_tick(k) is not None:
+                out.add(j)
+                continue
+            # Its last state before tick k (a faster peer may be a tick ahead already).
+            s = next((m for m in reversed(peer.history) if m.tick < k), None) if peer else None
+            if s is not None:
+                known, at = (s.x, s.y), s.tick
+            else:  # not heard yet (its hello may predate our subscriptions): its scenario start
+                known, at = self.view.scenario.robots[j - 1].initial[:2], -1
+            if at < k - 2 or (s is not None and not self._heard(s)):
+                continue
+            reach = graph.radius_m + graph.hysteresis_m + 2 * v_max * self.view.period_s * (k - at)
+            reach += jumps.get(j, 0.0) + jumps.get(self.id, 0.0)
+            if math.hypot(known[0] - xy[0], known[1] - xy[1]) <= reach:
+                out.add(j)
+        return out
+
+    async def _await_tick_states(
+        self, k: int, xy: tuple[float, float], jumps: dict[int, float]
+    ) -> dict[int, AgentState]:
         while True:
             got = {}
             missing = False
-            for j in self._lockstep_required():
+            for j in self._lockstep_required(k, xy, jumps):
                 peer = self.peers.get(j)
                 s = peer.at_tick(k) if peer else None
                 if s is None:
@@ -485,14 +617,36 @@ class Agent:
             self._apply_perturbations(tick.t, tick.k, tick.perturbations)
             q, e, th_e, v_d, w_d = self._own_errors(tick.t)
             self._publish(tick.k, tick.t, q, e, th_e)
-            states = await self._await_tick_states(tick.k)
+            jumps = {a: math.hypot(dx, dy) for a, dx, dy in tick.perturbations}
+            states = await self._await_tick_states(tick.k, (float(q[0]), float(q[1])), jumps)
             if self.stop.is_set():
                 return
             nbrs = self._lockstep_neighbours(q, states)
+            if log.isEnabledFor(logging.DEBUG):
+                near = {
+                    j: (p.latest.tick, round(math.hypot(p.latest.x - q[0], p.latest.y - q[1]), 3))
+                    for j, p in self.peers.items()
+                    if p.latest is not None and math.hypot(p.latest.x - q[0], p.latest.y - q[1]) < 1.0
+                }
+                log.debug("tick %d cell %s states %s nbrs %s near %s", tick.k, self.cell, sorted(states), nbrs, near)
             v, w = self._law(e, th_e, q, v_d, w_d, [states[j] for j in nbrs])
             self._step(tick.k, v, w, nbrs, self.view.period_s)
 
     # ---- realtime ----
+
+    def _count_degree(self, n: int) -> None:
+        """Ticks with more neighbours than the range graph's max_degree (its stability bound's premise)."""
+        assert self.view is not None
+        if self.view.max_degree is not None and n > self.view.max_degree:
+            if self.degree_exceeded == 0:
+                log.warning(
+                    "agent %d: %d neighbours, more than the graph's max_degree %d: the sampled-stability bound "
+                    "assumed at most that many",
+                    self.id,
+                    n,
+                    self.view.max_degree,
+                )
+            self.degree_exceeded += 1
 
     def _realtime_neighbours(self, t: float, q: np.ndarray) -> list[AgentState]:
         assert self.view is not None
@@ -515,6 +669,7 @@ class Agent:
             self.candidates = set(chosen)
         picked = [fresh[j] for j in sorted(chosen)]
         self.nbr_age_max_s = max((t - s.t for s in picked), default=0.0)
+        self.nbr_ages.extend(t - s.t for s in picked)
         return picked
 
     async def _sleep_until(self, t_mission: float) -> None:
@@ -562,6 +717,7 @@ class Agent:
             q, e, th_e, v_d, w_d = self._own_errors(t_k)
             nbrs = self._realtime_neighbours(t_k, q)
             v, w = self._law(e, th_e, q, v_d, w_d, nbrs)
+            self._count_degree(len(nbrs))
             self.last_input, self.last_input_tick, self.last_neighbours = (v, w), k, [s.agent for s in nbrs]
             self._publish(k, t_k, q, e, th_e)
             assert self.plant is not None
@@ -578,9 +734,10 @@ class Agent:
         self.token: Any = None
         try:
             await self._fetch_reference(reference_timeout_s)  # refuses a duplicate id first
-            self.token = self.session.liveliness().declare_token(self.keys.alive(self.id))
             assert self.view is not None and self.plant is not None
             q, e, th_e, _, _ = self._own_errors(0.0)
+            self._follow_cells(q)  # hear the others before they can see this agent
+            self.token = self.session.liveliness().declare_token(self.keys.alive(self.id))
             self._publish(-1, 0.0, q, e, th_e)  # hello: ready for tick 0
             if self.view.mode == "lockstep":
                 await self._run_lockstep()
@@ -590,6 +747,13 @@ class Agent:
             self.close()
 
     def close(self) -> None:
+        for sub in [self._flat_sub, *self._cell_subs.values(), *(self._cell_pub[1:] if self._cell_pub else ())]:
+            if sub is not None:
+                try:
+                    sub.undeclare()
+                except Exception:  # the session may be closed already
+                    pass
+        self._flat_sub, self._cell_subs, self._cell_pub = None, {}, None
         for ent in self._entities:
             try:
                 ent.undeclare()

@@ -1,6 +1,9 @@
 """Every Zenoh key expression swarm uses, built in one place.
 
-swarm/<f>/agent/<i>/state         AgentState, put by agent i every tick
+swarm/<f>/agent/<i>/state         AgentState, put by agent i every tick (flat key space)
+swarm/<f>/cell/<cx>/<cy>/agent/<i>/state
+                                  the same with a range-partitioned key space (graph.cell_m): agent
+                                  i puts on the cell it is in, and on both cells on a crossing tick
 swarm/<f>/agent/<i>/alive         liveliness token of agent i
 swarm/<f>/agent/<i>/cmd/perturb   queryable of agent i: displace the robot (supervisor only)
 swarm/<f>/reference               Reference: queryable (current) and put (on change), by the supervisor
@@ -39,9 +42,17 @@ class Keys:
     def state(self, agent: int) -> str:
         return f"{self.base}/agent/{agent}/state"
 
+    def cell_state(self, cell: tuple[int, int], agent: int) -> str:
+        return f"{self.base}/cell/{cell[0]}/{cell[1]}/agent/{agent}/state"
+
+    def cell_states(self, cell: tuple[int, int]) -> str:
+        """Every agent's state in one cell: what a partitioned agent subscribes to, per cell."""
+        return f"{self.base}/cell/{cell[0]}/{cell[1]}/agent/*/state"
+
     @property
     def all_states(self) -> str:
-        return f"{self.base}/agent/*/state"
+        """Every agent's state, flat or partitioned (`**` also matches no chunk at all)."""
+        return f"{self.base}/**/agent/*/state"
 
     def alive(self, agent: int) -> str:
         return f"{self.base}/agent/{agent}/alive"
@@ -91,9 +102,14 @@ class Keys:
 
     def agent_of(self, key: str) -> int | None:
         """The agent id in an agent key (…/agent/<i>/…), or None."""
-        parts = key.split("/")
+        if not key.startswith(self.base + "/"):
+            return None
+        parts = key[len(self.base) + 1 :].split("/")
+        if parts[0] == "cell":  # cell/<cx>/<cy>/agent/<i>/...
+            parts = parts[3:]
+        if len(parts) < 2 or parts[0] != "agent":
+            return None
         try:
-            k = parts.index("agent")
-            return int(parts[k + 1])
-        except (ValueError, IndexError):
+            return int(parts[1])
+        except ValueError:
             return None

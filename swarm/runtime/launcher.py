@@ -120,6 +120,7 @@ def launch(
     extra_supervisor_args: tuple[str, ...] = (),
     extra_agent_args: tuple[str, ...] = (),
     dashboard: list[str] | None = None,
+    hosts: int = 0,
 ) -> LaunchResult:
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -171,22 +172,42 @@ def launch(
         time.sleep(0.3)
         if dashboard is not None:
             start("dashboard", [py, "-m", "agents.dashboard", "--connect", endpoint, *common, *dashboard])
-        for i in agents or list(range(1, scenario.size + 1)):
-            cmd = [
-                py,
-                "-m",
-                "agents.robot",
-                str(scenario_path),
-                "--id",
-                str(i),
-                "--connect",
-                endpoint,
-                *common,
-                *extra_agent_args,
-            ]
-            if allow:
-                cmd += ["--allow", *allow]
-            start(f"agent-{i}", cmd)
+        ids = agents or list(range(1, scenario.size + 1))
+        if hosts > 0:  # several robots per process: `swarm host --agents a-b`
+            chunks = [ids[k::hosts] for k in range(hosts)]
+            for k, chunk in enumerate(c for c in chunks if c):
+                cmd = [
+                    py,
+                    "-m",
+                    "agents.host",
+                    str(scenario_path),
+                    "--agents",
+                    ",".join(map(str, chunk)),
+                    "--connect",
+                    endpoint,
+                    *common,
+                    *extra_agent_args,
+                ]
+                if allow:
+                    cmd += ["--allow", *allow]
+                start(f"host-{k + 1}", cmd)
+        else:
+            for i in ids:
+                cmd = [
+                    py,
+                    "-m",
+                    "agents.robot",
+                    str(scenario_path),
+                    "--id",
+                    str(i),
+                    "--connect",
+                    endpoint,
+                    *common,
+                    *extra_agent_args,
+                ]
+                if allow:
+                    cmd += ["--allow", *allow]
+                start(f"agent-{i}", cmd)
         if status:
             session = zenoh.open(zenoh_config(None, [endpoint], []))
             board = StatusBoard(Keys(scenario.formation), session)

@@ -40,6 +40,13 @@ class AgentState(msgspec.Struct, kw_only=True):
     nbr_age_max_s: float = 0.0
     dropped: dict[str, int] = {}
     mode: str = "lockstep"
+    sent_at: float = 0.0  # mission time just before the put (realtime)
+    rx_latency_p50_s: float = 0.0  # delivery latency of neighbours' states received lately
+    rx_latency_p99_s: float = 0.0
+    rx_rate_hz: float = 0.0  # states received per second, all senders
+    nbr_age_p99_s: float = 0.0
+    degree_exceeded: int = 0  # ticks with more neighbours than the range graph's max_degree
+    cell: list[int] | None = None  # partitioned key space: the cell it puts on and listens around
 
 
 class Reference(msgspec.Struct, kw_only=True):

@@ -36,3 +36,17 @@ def range_candidates(
 def mutual(own: int, own_candidates: Iterable[int], peer_candidates: Mapping[int, Iterable[int]]) -> set[int]:
     """Candidates that list `own` back."""
     return {j for j in own_candidates if own in set(peer_candidates.get(j, ()))}
+
+
+Cell = tuple[int, int]
+
+
+def cell_of(xy: tuple[float, float], cell_m: float) -> Cell:
+    """The square cell of side cell_m holding a position (cells are half-open: [k, k+1) * cell_m)."""
+    return (int(np.floor(xy[0] / cell_m)), int(np.floor(xy[1] / cell_m)))
+
+
+def cells_around(cell: Cell) -> set[Cell]:
+    """A cell and its 8 neighbours: they hold every point within cell_m of any point of the cell."""
+    cx, cy = cell
+    return {(cx + dx, cy + dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)}

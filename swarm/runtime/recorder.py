@@ -8,6 +8,7 @@ mutual when both ends list each other), and turns the whole into a swarm.sim.Run
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,6 +40,8 @@ class Recorder:
         self.seq_gaps = np.zeros(n, dtype=int)
         self.dropped: dict[int, dict[str, int]] = {}
         self.loop: dict[int, tuple[float, int, float]] = {}
+        self.health: dict[int, dict[str, float]] = {}
+        self.cells: dict[tuple[int, int], tuple[int, int]] = {}  # (tick, index) -> cell, partitioned keys
         self.last_tick = np.full(n, -1)
         self.last_input_tick = np.full(n, -1)
         self.events: list[dict[str, Any]] = []
@@ -58,7 +61,17 @@ class Recorder:
         self.last_seq[i] = max(self.last_seq[i], s.seq)
         self.dropped[s.agent] = dict(s.dropped)
         self.loop[s.agent] = (s.loop_period_s, s.deadline_misses, s.nbr_age_max_s)
+        self.health[s.agent] = {
+            "rx_latency_p50_s": s.rx_latency_p50_s,
+            "rx_latency_p99_s": s.rx_latency_p99_s,
+            "rx_rate_hz": s.rx_rate_hz,
+            "nbr_age_p99_s": s.nbr_age_p99_s,
+            "degree_exceeded": s.degree_exceeded,
+            "ticks": s.tick + 1,
+        }
         if 0 <= s.tick < self.steps:
+            if s.cell is not None:
+                self.cells[(s.tick, i)] = (s.cell[0], s.cell[1])
             self.q[s.tick, i] = (s.x, s.y, s.theta)
             self.e[s.tick, i] = (s.e_x, s.e_y)
             self.theta_e[s.tick, i] = s.theta_e
@@ -118,6 +131,20 @@ class Recorder:
             "edges": [(int(a) + 1, int(b) + 1) for a, b in edge_list(adj)],
             "e_norm": {str(i + 1): float(np.linalg.norm(self.e[k, i])) for i in idx},
         }
+
+    def write_neighbours(self, path: Path) -> None:
+        """neighbours.csv: t,agent,neighbours,cell.
+
+        neighbours: the space-separated ids agent coupled with at tick t; cell: "cx cy", the cell
+        it listened around at t (partitioned key space only, else empty).
+        """
+        with path.open("w") as fh:
+            fh.write("t,agent,neighbours,cell\n")
+            for k, i in zip(*np.nonzero(self.has_input), strict=True):
+                ids = " ".join(str(j + 1) for j in np.flatnonzero(self.listed[k, i]))
+                c = self.cells.get((int(k), int(i)))
+                cell = f"{c[0]} {c[1]}" if c else ""
+                fh.write(f"{k * self.period_s:.9f},{i + 1},{ids},{cell}\n")
 
     def asymmetric_samples(self) -> int:
         """Ticks x pairs where one end listed the other and not the reverse (only ticks with both inputs)."""

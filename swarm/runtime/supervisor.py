@@ -440,11 +440,12 @@ class Supervisor:
             "dropped_by_agents": {str(a): d for a, d in sorted(self.recorder.dropped.items())},
             "dropped_by_supervisor": dict(self.dropped),
             "loop": {
-                str(a): {"period_s": p, "deadline_misses": m, "nbr_age_max_s": g}
+                str(a): {"period_s": p, "deadline_misses": m, "nbr_age_max_s": g, **self.recorder.health.get(a, {})}
                 for a, (p, m, g) in sorted(self.recorder.loop.items())
             },
         }
         write_results(run, self.scenario, summary, self.out_dir, present=present)
+        self.recorder.write_neighbours(self.out_dir / "neighbours.csv")
         return summary
 
     def close(self) -> None:

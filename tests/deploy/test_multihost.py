@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from swarm.results import read_trajectory_csv
@@ -22,10 +23,15 @@ from .netns import NamespaceNet, available
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
 CLIENT = str(REPO / "deploy" / "zenoh" / "client.json5")
+ROUTER = str(REPO / "deploy" / "zenoh" / "router.json5")
 LEASE_S = 1.0  # deploy/zenoh/*.json5: transport/link/tx/lease
-#: Beyond the lease: keep-alive granularity, the router's expiry check and routing the DELETE to
-#: the supervisor; measured 1.1-3.5 s in all with a 1 s lease on the loaded 2-core machine.
-DETECTION_SLACK_S = 3.0
+#: Beyond the lease, the router flushes the dead link for one keep-alive period (lease/4) before it
+#: closes the session and routes the liveliness DELETE: measured 1.25-1.35 s in all (lease 1 s).
+DETECTION_SLACK_S = 0.6
+#: Zenoh 1.10 limitation, measured: when several sessions die at once, the router's close of one
+#: can block on undeclaring towards another dead one, whose DELETE then comes only at the heal.
+#: Agents stop coupling with a neighbour whose data is older than this (agents' --max-age default).
+MAX_AGE_S = 0.25
 
 pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}")
 
@@ -60,7 +66,7 @@ class Deployment:
         self.procs[name] = self.net.run(host, cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(REPO))
 
     def start_router(self) -> None:
-        conf = ["--zenoh-config", str(self.secure / "router.json5")] if self.secure else []
+        conf = ["--zenoh-config", str(self.secure / "router.json5") if self.secure else ROUTER]
         self.start("r", "router", [PY, "-m", "agents.router", *conf, "--listen", self.router_ep])
 
     def log(self, name: str) -> str:
@@ -95,9 +101,11 @@ class Deployment:
         return json.loads((self.out / "summary.json").read_text())
 
 
-def last_sample_before(cols: dict, agent: int, t: float) -> float:
-    mask = (cols["agent"] == agent) & (cols["t"] < t)
-    return float(cols["t"][mask].max())
+def silence(cols: dict, agent: int) -> tuple[float, float]:
+    """(last sample before, first sample after) the longest gap in an agent's recorded states."""
+    t = np.sort(cols["t"][cols["agent"] == agent])
+    k = int(np.argmax(np.diff(t)))
+    return float(t[k]), float(t[k + 1])
 
 
 def check_reformed(d: Deployment, codes: dict[str, int | None]) -> None:
@@ -123,14 +131,31 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
                     p.kill()
         events = d.events()
         cols = read_trajectory_csv(d.out / "trajectory.csv")
-        for agent in (1, 2, 3):
+        silent = {a: silence(cols, a) for a in (1, 2, 3)}
+        for agent, (silent_from, back_at) in silent.items():
+            assert back_at - silent_from > 3.0, (agent, silent_from, back_at)  # the cut lasted 5 s
             left = [e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]]
             assert left, f"agent {agent} was never dropped"
-            silent_from = last_sample_before(cols, agent, left[0])
-            assert left[0] - silent_from <= LEASE_S + DETECTION_SLACK_S, (agent, left[0] - silent_from)
+            assert left[0] - silent_from <= back_at - silent_from + 0.5, (agent, silent_from, left[0])
             assert any(e["kind"] == "agent-joined" and e["agents"] == [agent] and e["t"] > left[0] for e in events)
+        detection = sorted(
+            min(e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [a]) - silent[a][0]
+            for a in silent
+        )
+        print("liveliness drop after the cut [s]:", [round(x, 2) for x in detection])
+        assert detection[0] <= LEASE_S + DETECTION_SLACK_S, detection  # see the limitation above
         for agent in (4, 5, 6):  # the other host never lost the router
             assert not any(e["kind"] == "agent-left" and e["agents"] == [agent] for e in events)
+        # The other host's agents stop coupling with the cut ones within the data age limit.
+        cut_at = max(s for s, _ in silent.values())
+        healed_at = min(b for _, b in silent.values())
+        rows = [line.split(",") for line in (d.out / "neighbours.csv").read_text().splitlines()[1:]]
+        still_coupled = [
+            float(t) - cut_at
+            for t, agent, nbrs, _cell in rows
+            if int(agent) in (4, 5, 6) and cut_at < float(t) < healed_at and {1, 2, 3} & {int(x) for x in nbrs.split()}
+        ]
+        assert max(still_coupled, default=0.0) <= MAX_AGE_S + 0.1, max(still_coupled)
         check_reformed(d, codes)
 
 

@@ -1,0 +1,56 @@
+"""Fast real time: the highest loop rate at which thesis-4.3.1 (nominal gains) runs live in 3
+processes with < 1 % deadline misses.
+
+swarm bench fastrt [--rates 200 333 500 1000] [--duration 10] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from swarm.bench.common import launch_and_measure, machine, write
+
+
+def point(rate: float, duration: float) -> dict[str, Any]:
+    args = ["thesis-4.3.1", "--mode", "realtime", "--dt", str(1.0 / rate), "--duration", str(duration)]
+    with tempfile.TemporaryDirectory() as tmp:
+        r = launch_and_measure(args, Path(tmp) / "run")
+    loops = r["summary"].get("runtime", {}).get("loop", {})
+    ticks = sum(v.get("ticks", 0) for v in loops.values()) or 1
+    misses = sum(v.get("deadline_misses", 0) for v in loops.values())
+    periods = [v["period_s"] for v in loops.values() if v.get("period_s")]
+    final = r["summary"].get("metrics", {}).get("final_e_norm_m") or [float("nan")]
+    return {
+        "rate_hz": rate,
+        "ok": r["returncode"] == 0,
+        "deadline_miss_pct": round(100.0 * misses / ticks, 3),
+        "achieved_rate_hz": round(len(periods) / sum(periods), 1) if periods else None,
+        "cpu_per_agent": round(r["cpu_fraction_per_process"], 3),
+        "final_max_e_m": max(final),
+    }
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="swarm bench fastrt")
+    p.add_argument("--rates", type=float, nargs="+", default=[200.0, 333.0, 500.0, 1000.0])
+    p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--json")
+    a = p.parse_args(argv)
+    rows = []
+    for rate in a.rates:
+        rows.append(point(rate, a.duration))
+        print(rows[-1], flush=True)
+    held = [r["rate_hz"] for r in rows if r["ok"] and r["deadline_miss_pct"] < 1.0]
+    write(
+        {
+            "benchmark": "fastrt",
+            "machine": machine(),
+            "points": rows,
+            "highest_rate_under_1pct_misses_hz": max(held) if held else None,
+        },
+        a.json,
+    )
+    return 0
