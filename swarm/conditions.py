@@ -18,7 +18,7 @@ from swarm.geometry import FloatArray
 from swarm.graph import complete_graph, is_connected
 from swarm.reference import desired_states
 from swarm.scenario import FormationGains, RangeGraph, Scenario
-from swarm.stability import StabilityLimit, formation_stability_limit, local_stability_limit
+from swarm.stability import StabilityLimit, formation_stability_limit, local_stability_limit, strongest
 
 #: Condition ids, with what each means.
 CONDITIONS: dict[str, str] = {
@@ -117,12 +117,6 @@ def stability_limit(s: Scenario) -> StabilityLimit:
     )
 
 
-def top_pair_gains(pair: FloatArray, k: int) -> FloatArray:
-    """Per robot and axis, its k largest pair gains (pair (N, N, 2) -> (N, min(k, N), 2))."""
-    ordered = -np.sort(-pair, axis=1)
-    return ordered[:, : min(k, pair.shape[1])]
-
-
 def degree_bounded_stability_limit(s: Scenario, g: FormationGains, k: int) -> StabilityLimit:
     """Every graph with at most k neighbours per robot: the worst robot's Gershgorin row bound."""
     law = s.law
@@ -132,9 +126,9 @@ def degree_bounded_stability_limit(s: Scenario, g: FormationGains, k: int) -> St
     limits = [
         local_stability_limit(
             g.c_e[i],
-            top_pair_gains(pair, k)[i],
+            strongest(pair[i], k),
             float(heading[i]),
-            -np.sort(-theta[i])[:k],
+            strongest(theta[i], k),
             position_slope=law.position_slope,
             heading_sync=law.name == "angular-synchronisation",
         )

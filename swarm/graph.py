@@ -52,6 +52,12 @@ def distances(positions: ArrayLike) -> FloatArray:
     return np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
 
 
+def distances_from(point: ArrayLike, positions: ArrayLike) -> FloatArray:
+    """Distances (K,) from one point to positions (K, 2), with the very arithmetic of distances()."""
+    p = np.asarray(positions, dtype=float).reshape(-1, 2)
+    return np.linalg.norm(np.asarray(point, dtype=float)[None, :] - p, axis=-1)
+
+
 def range_graph(
     positions: ArrayLike, radius_m: float, hysteresis_m: float = 0.0, previous: BoolArray | None = None
 ) -> BoolArray:

@@ -57,6 +57,11 @@ def formation_stability_limit(
     return _limit(lams)
 
 
+def strongest(pair_gains: FloatArray, k: int) -> FloatArray:
+    """The k largest pair gains per column (axis 0): a robot's worst case with at most k neighbours."""
+    return -np.sort(-np.asarray(pair_gains, dtype=float), axis=0)[:k]
+
+
 def local_stability_limit(
     c_e: FloatArray,
     c_sigma: FloatArray,

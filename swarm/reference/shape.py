@@ -36,6 +36,10 @@ class ConstantShape(_Model):
     def size(self) -> int:
         return len(self.offsets_m)
 
+    def robot(self, i: int) -> ConstantShape:
+        """Robot i's (0-based) offset alone: what one agent evaluates each tick."""
+        return ConstantShape(offsets_m=[self.offsets_m[i]])
+
     def evaluate(self, t: FloatArray) -> ShapeDerivatives:
         t = np.asarray(t, dtype=float)
         base = np.asarray(self.offsets_m, dtype=float)
@@ -69,6 +73,19 @@ class SinusoidalShape(_Model):
     @property
     def size(self) -> int:
         return len(self.offsets_m)
+
+    def robot(self, i: int) -> SinusoidalShape:
+        """Robot i's (0-based) term alone: what one agent evaluates each tick."""
+
+        def pick(v: float | list[float]) -> float | list[float]:
+            return [v[i]] if isinstance(v, list) else v
+
+        return SinusoidalShape(
+            offsets_m=[self.offsets_m[i]],
+            amplitudes_m=[self.amplitudes_m[i]],
+            frequency_rad_s=pick(self.frequency_rad_s),
+            phase_rad=pick(self.phase_rad),
+        )
 
     def evaluate(self, t: FloatArray) -> ShapeDerivatives:
         t = np.asarray(t, dtype=float)[..., None]

@@ -46,9 +46,11 @@ from swarm.runtime.messages import (
 from swarm.runtime.neighbours import Cell, cell_of, cells_around, mutual, range_candidates
 from swarm.runtime.transport import LoopBridge, payload_bytes
 from swarm.scenario import RangeGraph, Scenario
-from swarm.stability import local_stability_limit
+from swarm.stability import local_stability_limit, strongest
 
 log = logging.getLogger("swarm.agent")
+#: Realtime: states queued per subscription between two ticks (N agents at most once per tick each).
+STATE_QUEUE = 4096
 
 
 class AgentRefused(SwarmError):
@@ -96,6 +98,7 @@ class FormationView:
         )
         self.size = self.scenario.size
         self.limits = self.scenario.limits.actuator_limits()
+        self.own_shape = self.scenario.reference.shape.robot(i)  # l_i^d alone, not all N each tick
         graph = self.scenario.graph
         self.max_degree = graph.max_degree if isinstance(graph, RangeGraph) else None
 
@@ -153,8 +156,8 @@ class Agent:
         self.nbr_age_max_s = 0.0
         self.degree_exceeded = 0
         self.rx_count = 0
-        self.rx_latency: deque[float] = deque(maxlen=4096)
-        self.nbr_ages: deque[float] = deque(maxlen=4096)
+        self.rx_latency: deque[float] = deque(maxlen=1024)
+        self.nbr_ages: deque[float] = deque(maxlen=1024)
         self._stats: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self._stats_at = (0.0, 0)
         self._decoders = {k: Decoder(k) for k in (AgentState, Reference, Tick, Clock, Control, Perturb)}
@@ -288,18 +291,34 @@ class Agent:
         if cell_m is None:
             self.cell = None
             if self._flat_sub is None:
-                self._flat_sub = self.session.declare_subscriber(self.keys.all_states, self._state_cb)
+                self._flat_sub = self._subscribe_states(self.keys.all_states)
             want: set[Cell] = set()
         else:
             self.cell = cell_of((float(q[0]), float(q[1])), cell_m)
             want = cells_around(self.cell)
             for c in want - set(self._cell_subs):
-                self._cell_subs[c] = self.session.declare_subscriber(self.keys.cell_states(c), self._state_cb)
+                self._cell_subs[c] = self._subscribe_states(self.keys.cell_states(c))
             if self._flat_sub is not None:
                 self._flat_sub.undeclare()
                 self._flat_sub = None
         for c in set(self._cell_subs) - want:
             self._cell_subs.pop(c).undeclare()
+
+    def _subscribe_states(self, key: str) -> Any:
+        """Lockstep: a callback per state (the tick waits on them). Realtime: a queue in Zenoh that
+        the tick drains (no Python, no GIL, no loop wake-up per message on Zenoh's threads)."""
+        assert self._state_cb is not None and self.view is not None
+        if self.view.mode == "lockstep":
+            return self.session.declare_subscriber(key, self._state_cb)
+        return self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(STATE_QUEUE))
+
+    def _drain_states(self) -> None:
+        """Realtime: take in every state queued since the last tick."""
+        for sub in [self._flat_sub, *self._cell_subs.values()]:
+            if sub is None or self.view is None or self.view.mode == "lockstep":
+                continue
+            while (smp := sub.try_recv()) is not None:
+                self._on_state(str(smp.key_expr), payload_bytes(smp))
 
     def _heard(self, s: AgentState) -> bool:
         """Whether this robot still hears j's state key (always, with the flat key space)."""
@@ -391,8 +410,7 @@ class Agent:
         degree = view.max_degree
         if degree is not None and degree < len(nbrs):  # at most `degree` at once: the largest gains
             nbrs = nbrs[:degree]
-            pair_sigma = -np.sort(-pair_sigma, axis=0)[:degree]
-            pair_theta = -np.sort(-pair_theta)[:degree]
+            pair_sigma, pair_theta = strongest(pair_sigma, degree), strongest(pair_theta, degree)
         lim = local_stability_limit(
             view.c_e,
             pair_sigma,
@@ -416,12 +434,11 @@ class Agent:
     def _own_errors(self, t: float) -> tuple[np.ndarray, np.ndarray, float, float, float]:
         assert self.view is not None and self.plant is not None
         ref = self.view.scenario.reference
-        d = desired_states(ref.trajectory, ref.shape, np.array([t]), ref.heading)
-        i = self.view.index
+        d = desired_states(ref.trajectory, self.view.own_shape, np.array([t]), ref.heading)
         q = self.plant.pose
-        e = tracking_error(d.p[0, i], q[:2])
-        th_e = float(heading_error(d.theta[0, i], q[2]))
-        return q, e, th_e, float(d.v[0, i]), float(d.omega[0, i])
+        e = tracking_error(d.p[0, 0], q[:2])
+        th_e = float(heading_error(d.theta[0, 0], q[2]))
+        return q, e, th_e, float(d.v[0, 0]), float(d.omega[0, 0])
 
     def _apply_perturbations(self, t: float, k: int, scheduled: list[tuple[int, float, float]]) -> None:
         assert self.plant is not None
@@ -715,6 +732,7 @@ class Agent:
             last_start = start
             self._apply_perturbations(t_k, k, [])
             q, e, th_e, v_d, w_d = self._own_errors(t_k)
+            self._drain_states()
             nbrs = self._realtime_neighbours(t_k, q)
             v, w = self._law(e, th_e, q, v_d, w_d, nbrs)
             self._count_degree(len(nbrs))

@@ -7,6 +7,7 @@ payloads, other schema versions, non-finite numbers and senders outside the form
 from __future__ import annotations
 
 import math
+import operator
 from typing import Any, TypeVar
 
 import msgspec
@@ -165,6 +166,13 @@ class Decoder:
         self.kind = kind
         self._dec = msgspec.msgpack.Decoder(kind)
         self._any = msgspec.msgpack.Decoder()
+        # The finiteness check runs on every message: scalar floats at once, containers walked.
+        fields = msgspec.structs.fields(kind)
+        scalars = [f.name for f in fields if f.type is float]
+        self._scalars = operator.attrgetter(*scalars) if len(scalars) > 1 else None
+        plain: list[Any] = [int, str, bool, list[int], dict[str, int], list[int] | None]
+        plain += [] if self._scalars is None else [float]
+        self._walk = [f.name for f in fields if f.type not in plain]
 
     def decode(self, payload: bytes) -> Any:
         try:
@@ -182,6 +190,14 @@ class Decoder:
             raise Dropped("malformed", str(exc)) from exc
         if msg.schema != SCHEMA:
             raise Dropped("version", f"schema {msg.schema}, expected {SCHEMA}")
-        if self.kind is not PerturbAck and not all(_all_finite(getattr(msg, f)) for f in msg.__struct_fields__):
+        if self.kind is not PerturbAck and not self._finite(msg):
             raise Dropped("non_finite")
         return msg
+
+    def _finite(self, msg: Any) -> bool:
+        if self._scalars is not None:
+            values = self._scalars(msg)
+            # NaN and infinities survive a sum; a sum that overflowed is checked value by value.
+            if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+                return False
+        return all(_all_finite(getattr(msg, f)) for f in self._walk)

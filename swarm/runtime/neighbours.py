@@ -1,7 +1,8 @@
 """Which neighbours an agent couples with this tick: pure functions, no I/O.
 
 Lockstep: both ends decide an edge from the same pair of published positions (the tick's states)
-and the same history, with the simulator's own range rule, so edges are symmetric at every tick.
+and the same history, with the simulator's own range rule and arithmetic (swarm.graph), so
+edges are symmetric at every tick and equal the simulator's.
 Realtime: an edge counts only when each end lists the other among its range candidates.
 """
 
@@ -11,15 +12,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from swarm.graph import distances, in_range
-
-
-def pair_in_range(
-    own_xy: tuple[float, float], other_xy: tuple[float, float], was_edge: bool, radius_m: float, hysteresis_m: float
-) -> bool:
-    """The simulator's range rule for one pair (same arithmetic as swarm.graph.range_graph)."""
-    d = distances(np.array([own_xy, other_xy]))[0, 1]
-    return bool(in_range(np.array(d), np.array(was_edge), radius_m, hysteresis_m))
+from swarm.graph import distances_from, in_range
 
 
 def range_candidates(
@@ -29,8 +22,13 @@ def range_candidates(
     radius_m: float,
     hysteresis_m: float,
 ) -> set[int]:
+    if not peers_xy:
+        return set()
     prev = set(previous)
-    return {j for j, xy in peers_xy.items() if pair_in_range(own_xy, xy, j in prev, radius_m, hysteresis_m)}
+    ids = list(peers_xy)
+    d = distances_from(own_xy, [peers_xy[j] for j in ids])
+    keep = in_range(d, np.array([j in prev for j in ids]), radius_m, hysteresis_m)
+    return {j for j, k in zip(ids, keep, strict=True) if k}
 
 
 def mutual(own: int, own_candidates: Iterable[int], peer_candidates: Mapping[int, Iterable[int]]) -> set[int]:

@@ -62,4 +62,5 @@ class LoopBridge:
 
 
 def payload_bytes(sample: Any) -> bytes:
-    return bytes(sample.payload.to_bytes())
+    payload: bytes = sample.payload.to_bytes()  # already a bytes copy: no second copy
+    return payload

@@ -60,3 +60,16 @@ def test_local_bound_is_conservative() -> None:
     ]
     assert min(local) <= true
     assert s.dt_s < min(local)  # so every agent of thesis-6.4 accepts its default dt
+
+
+def test_a_degree_bound_replaces_all_pairs_by_the_strongest_k() -> None:
+    from swarm.conditions import stability_limit
+    from swarm.demo import lattice_demo
+
+    s = lattice_demo(100)
+    bounded = stability_limit(s)
+    law = s.law
+    # Gershgorin row with the 8 strongest pairs (all equal here): slope * (c_e + 2 * 8 * c_sigma), y axis.
+    assert bounded.lambda_max == pytest.approx(law.position_slope * (2.0 + 2 * 8 * 1.0))
+    dense = stability_limit(s.replace(graph={**s.graph.model_dump(), "max_degree": None}))
+    assert dense.dt_max_s < bounded.dt_max_s / 5  # every pair of 100 robots at once
