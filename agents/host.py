@@ -77,6 +77,7 @@ async def run(args: argparse.Namespace) -> int:
                 max_age_s=pick(args.max_age, "SWARM_MAX_AGE", 0.25, float),
                 allow=tuple(args.allow or ()),
                 period_s=pick(args.dt, "SWARM_DT", None, float),
+                queue_states=True,  # many agents, one interpreter: states wait inside Zenoh until the tick
             )
             for i in ids
         ]

@@ -184,7 +184,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHMARKS = ("dashboard", "latency", "scale", "lockstep", "fidelity", "fastrt")
+BENCHMARKS = ("dashboard", "latency", "scale", "lockstep", "fidelity", "fastrt", "tick")
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -12,7 +12,10 @@ from typing import Any
 
 COMMANDS = {
     "latency": "swarm bench latency --json docs/results/bench-latency.json",
-    "scale": "swarm bench scale --n 3 6 12 24 36 48 --rates 50 20 --duration 15 --json docs/results/bench-scale.json",
+    "scale": (
+        "swarm bench scale --n 3 6 12 24 36 48 --rates 50 20 --duration 15 --allow tight-4.49 "
+        "--json docs/results/bench-scale.json"
+    ),
     "scale-cells": (
         "swarm bench scale --scenario demo-lattice --n 50 100 150 200 --rates 20 --per-host 25 --cell 1.0 "
         "--duration 15 --json docs/results/bench-scale-cells.json"
@@ -29,7 +32,33 @@ COMMANDS = {
     "fidelity": "swarm bench fidelity --json docs/results/bench-fidelity.json",
     "fastrt": "swarm bench fastrt --json docs/results/bench-fastrt.json",
     "dashboard": "swarm bench dashboard -n 12 --duration 30 --json docs/results/bench-dashboard.json",
+    "tick": "swarm bench tick -n 100 --json docs/results/bench-tick.json",
 }
+
+
+LIMITS = """## What limits scale here
+
+- **Python per tick, per agent.** The tick benchmark above is the floor: a few hundred µs of
+  Python for the desired state (pydantic models evaluated with numpy on one-element arrays), the
+  law, the plant and the put, plus a few µs per neighbour state taken in. On 2 cores that caps
+  the formation at roughly 2 / (fixed + states heard × per-state) agent-ticks per second, before
+  Zenoh's own threads, the supervisor (which receives every state) and the event loops.
+- **Messages per agent.** With flat keys every agent takes in every state: cost grows with N per
+  agent and N² in all. Partitioned keys make it grow with the robots in the 9 cells around an
+  agent (compare `msgs_received_per_agent_s` in the two lattice tables).
+- **Processes.** One process per agent costs ~65 MiB and a scheduler wake-up per message on 2
+  cores; `swarm host` shares the interpreter (states then wait in a Zenoh queue until the tick:
+  no Python per message until then).
+- **Lockstep** is a barrier per tick across all processes: its wall time per tick is the slowest
+  process's tick plus the round trips of the Tick and the states.
+
+Profiles were taken with py-spy (`pip install -e '.[profile]'`, then
+`py-spy record --gil -d 6 -f raw -o prof.txt -p PID` on a `swarm host` process of
+`swarm launch demo-lattice -n 100 --hosts 4 --cell 1.0 --dt 0.05 --mode realtime`). Before the
+changes of this round, per-message handling (decode with a field-by-field finiteness walk, a
+loop wake-up per message) took about half of the interpreter's time; the decoder now checks the
+scalar floats at once (1.7 µs per state) and hosts drain a Zenoh queue at the tick.
+"""
 
 
 def table(rows: list[dict[str, Any]], cols: list[str]) -> str:
@@ -41,6 +70,18 @@ def table(rows: list[dict[str, Any]], cols: list[str]) -> str:
     lines = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
     lines += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
     return "\n".join(lines)
+
+
+def annotate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A note for points that did not run: an agent refusing its gains at that period exits 3."""
+    out = []
+    for r in rows:
+        note = ""
+        if not r.get("ok", True):
+            tail = r.get("output_tail", "")
+            note = "refused: unstable gains at this period (exit 3)" if "exited with 3" in tail else "failed"
+        out.append({**r, "note": note})
+    return out
 
 
 def section(title: str, key: str, body: str) -> str:
@@ -72,24 +113,28 @@ def render(results: Path) -> str:
         missing.append("latency")
     if d := load("scale"):
         cols = ["agents", "rate_hz", "achieved_rate_hz", "deadline_miss_pct", "nbr_age_p99_ms"]
-        cols += ["cpu_per_agent", "rss_mib_per_process", "msgs_received_per_agent_s", "ok"]
+        cols += ["cpu_per_agent", "rss_mib_per_process", "msgs_received_per_agent_s", "note"]
         body = (
             "One process per agent, the switching demo (every robot within a few metres: the flat key space "
-            "delivers every state to every agent). cpu_per_agent is the fraction of one core.\n\n"
-            + table(d["points"], cols)
-            + f"\n\nLargest N with < 1 % misses, per rate: {d['largest_n_under_1pct_misses']}."
+            "delivers every state to every agent). cpu_per_agent is the fraction of one core. From 36 robots "
+            "the demo's gains break swarm's tight (4.49) bound (ω̄ = 2.5 against 2.6 needed), allowed here: "
+            "this measures the runtime, not the theorem.\n\n"
+            + table(annotate(d["points"]), cols)
+            + f"\n\nLargest N with < 1 % misses, per rate: {d['largest_n_under_1pct_misses']}. The demo's range graph "
+            "is taken at its densest for the stability check (all N - 1 pairs), so at 20 Hz its agents refuse "
+            "from 36 robots on."
         )
         out.append(section("Real-time scale, one process per agent", "scale", body))
     else:
         missing.append("scale")
     cols = ["agents", "processes", "rate_hz", "achieved_rate_hz", "deadline_miss_pct", "nbr_age_p99_ms"]
-    cols += ["cpu_per_agent", "msgs_received_per_agent_s", "ok"]
+    cols += ["cpu_per_agent", "msgs_received_per_agent_s", "note"]
     flat, cells = load("scale-flat-lattice"), load("scale-cells")
     if cells:
         body = (
             "The lattice demo (`demo-lattice`: 0.5 m spacing, range 0.6 m, up to 8 neighbours) in `swarm host` "
             "processes of 25 agents, cells of 1 m: each agent hears its 9 cells only.\n\n"
-            + table(cells["points"], cols)
+            + table(annotate(cells["points"]), cols)
             + f"\n\nLargest N with < 1 % misses: {cells['largest_n_under_1pct_misses']}."
         )
         out.append(section("Scale with hosts and partitioned keys (realtime, 20 Hz)", "scale-cells", body))
@@ -97,14 +142,15 @@ def render(results: Path) -> str:
         missing.append("scale-cells")
     if flat:
         body = "The same lattice and hosts with the flat key space, for the messages received per agent.\n\n"
-        out.append(section("The same with flat keys", "scale-flat-lattice", body + table(flat["points"], cols)))
+        body += table(annotate(flat["points"]), cols)
+        out.append(section("The same with flat keys", "scale-flat-lattice", body))
     else:
         missing.append("scale-flat-lattice")
     if d := load("scale-lockstep"):
         lcols = ["agents", "processes", "sim_s_per_wall_s", "wall_ms_per_tick", "cpu_per_agent"]
-        lcols += ["rss_mib_per_process", "ok"]
+        lcols += ["rss_mib_per_process", "note"]
         body = "The lattice demo in lockstep (dt 50 ms), 125 agents per host process, cells of 1 m.\n\n"
-        out.append(section("Lockstep scale", "scale-lockstep", body + table(d["points"], lcols)))
+        out.append(section("Lockstep scale", "scale-lockstep", body + table(annotate(d["points"]), lcols)))
     else:
         missing.append("scale-lockstep")
     if d := load("lockstep"):
@@ -131,12 +177,31 @@ def render(results: Path) -> str:
             + table(d["points"], ["rate_hz", "achieved_rate_hz", "deadline_miss_pct", "cpu_per_agent", "final_max_e_m"])
             + f"\n\nHighest rate with < 1 % misses: {d['highest_rate_under_1pct_misses_hz']} Hz."
         )
+        refused = [p["rate_hz"] for p in d["points"] if "exited with 3" in p.get("output_tail", "")]
+        if refused:
+            body += (
+                f" At {refused} Hz an agent refused to start (exit 3): its own Gershgorin bound from its gains "
+                "and neighbour count (robot 2: 4.08 ms) lies below that period; the formation's is 5.33 ms."
+            )
         out.append(section("Fast real time", "fastrt", body))
     else:
         missing.append("fastrt")
+    if d := load("tick"):
+        rows = [{"stage": k.removesuffix("_us").replace("_", " "), "us": v} for k, v in d["stages"].items()]
+        body = (
+            "One agent of the 100-robot lattice, each stage of its realtime tick timed alone in-process (Python "
+            "side only; Zenoh's own threads and the event loop come on top).\n\n"
+            + table(rows, ["stage", "us"])
+            + f"\n\nFixed stages: {d['fixed_per_tick_us']} us per tick; each neighbour state heard adds "
+            f"{d['stages']['take_in_one_state_us']} us."
+        )
+        out.append(section("Where a tick's time goes", "tick", body))
+    else:
+        missing.append("tick")
     if d := load("dashboard"):
         body = table([d], ["robots", "rate_hz", "duration_s", "dashboard_cpu_fraction_of_one_core", "lag_p50_ms"])
         out.append(section("Dashboard", "dashboard", body))
+    out.append(LIMITS)
     if missing:
         out.append("Not measured yet: " + ", ".join(missing) + ".\n")
     return "\n".join(out)

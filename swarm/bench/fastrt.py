@@ -30,7 +30,7 @@ def point(rate: float, duration: float) -> dict[str, Any]:
         "achieved_rate_hz": round(len(periods) / sum(periods), 1) if periods else None,
         "cpu_per_agent": round(r["cpu_fraction_per_process"], 3),
         "final_max_e_m": max(final),
-    }
+    } | ({} if r["returncode"] == 0 else {"output_tail": r["output_tail"][-600:]})
 
 
 def main(argv: list[str]) -> int:

@@ -2,7 +2,7 @@
 
 swarm bench scale [--n 3 6 12 24 36 48] [--rates 50 20] [--duration 20]
                   [--scenario demo-switching|demo-lattice] [--per-host K] [--cell M]
-                  [--mode realtime|lockstep] [--json FILE]
+                  [--mode realtime|lockstep] [--allow CONDITION ...] [--json FILE]
 
 Each point launches the generated demo with N robots (one process per agent, or K agents per
 `swarm host` process with --per-host) and reads the agents' own loop statistics from the
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ def point(n: int, rate: float, a: argparse.Namespace) -> dict[str, Any]:
     args = [a.scenario, "-n", str(n), "--duration", str(a.duration), "--dt", str(1.0 / rate), "--mode", a.mode]
     args += ["--hosts", str(hosts)] if hosts else []
     args += ["--cell", str(a.cell)] if a.cell else []
+    args += ["--allow", *a.allow] if a.allow else []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         r = launch_and_measure(args, out, timeout=a.timeout)
@@ -52,6 +54,8 @@ def point(n: int, rate: float, a: argparse.Namespace) -> dict[str, Any]:
             "sim_s_per_wall_s": round(a.duration / run_wall, 4),
             "wall_ms_per_tick": round(1e3 * run_wall / ticks, 2) if ticks else None,
         }
+        if not row["ok"]:
+            row["output_tail"] = r["output_tail"][-600:]
         return row
     ticks = sum(v.get("ticks", 0) for v in loops.values()) or 1
     misses = sum(v.get("deadline_misses", 0) for v in loops.values())
@@ -78,8 +82,11 @@ def main(argv: list[str]) -> int:
     p.add_argument("--cell", type=float, default=None, help="range-partitioned keys with cells of this side [m]")
     p.add_argument("--mode", default="realtime", choices=["realtime", "lockstep"])
     p.add_argument("--timeout", type=float, default=1800.0)
+    p.add_argument("--allow", nargs="*", metavar="CONDITION", help="conditions the larger demos may break")
     p.add_argument("--json")
     a = p.parse_args(argv)
+    # Hundreds of agents take longer than the supervisor's default 60 s to join.
+    os.environ.setdefault("SWARM_JOIN_TIMEOUT", "600")
     rows = []
     best: dict[str, int | None] = {}
     for rate in a.rates:
@@ -90,7 +97,7 @@ def main(argv: list[str]) -> int:
             print(row, flush=True)
             if row["ok"] and row.get("deadline_miss_pct", 0.0) < 1.0:
                 best[str(rate)] = n
-    settings = {k: getattr(a, k) for k in ("scenario", "per_host", "cell", "mode", "duration")}
+    settings = {k: getattr(a, k) for k in ("scenario", "per_host", "cell", "mode", "duration", "allow")}
     result = {"benchmark": "scale", "machine": machine(), "settings": settings, "points": rows}
     result["largest_n_ok" if a.mode == "lockstep" else "largest_n_under_1pct_misses"] = best
     write(result, a.json)

@@ -49,8 +49,11 @@ from swarm.scenario import RangeGraph, Scenario
 from swarm.stability import local_stability_limit, strongest
 
 log = logging.getLogger("swarm.agent")
-#: Realtime: states queued per subscription between two ticks (N agents at most once per tick each).
+#: queue_states: states held per subscription between two ticks (N agents, once per tick each).
 STATE_QUEUE = 4096
+#: Realtime: a peer whose latest state is this many max-ages old is forgotten (if it is heard
+#: from again, its next state brings it back).
+FORGET_AFTER = 8
 
 
 class AgentRefused(SwarmError):
@@ -101,12 +104,15 @@ class FormationView:
         self.own_shape = self.scenario.reference.shape.robot(i)  # l_i^d alone, not all N each tick
         graph = self.scenario.graph
         self.max_degree = graph.max_degree if isinstance(graph, RangeGraph) else None
+        self._potential = frozenset(
+            self.fixed_neighbours
+            if self.fixed_neighbours is not None
+            else set(range(1, self.size + 1)) - {self.index + 1}
+        )
 
     def potential(self) -> set[int]:
-        """Agents this robot may ever couple with."""
-        if self.fixed_neighbours is not None:
-            return set(self.fixed_neighbours)
-        return set(range(1, self.size + 1)) - {self.index + 1}
+        """Agents this robot may ever couple with (a fresh copy)."""
+        return set(self._potential)
 
 
 class Agent:
@@ -123,6 +129,7 @@ class Agent:
         period_s: float | None = None,
         plant_factory: Callable[[tuple[float, float, float], Any], Plant] | None = None,
         monotonic: Callable[[], float] = time.monotonic,
+        queue_states: bool = False,
     ) -> None:
         self.id = agent_id
         self.keys = Keys(formation)
@@ -134,6 +141,7 @@ class Agent:
         self.period_override = period_s
         self.plant_factory = plant_factory or (lambda q, limits: SimulatedUnicycle(q, limits))
         self.mono = monotonic
+        self.queue_states = queue_states
         self.clock = MissionClock(monotonic)
         self.peers: dict[int, Peer] = {}
         self.alive: set[int] = set()
@@ -150,6 +158,8 @@ class Agent:
         self.pending_perturbations: list[tuple[Perturb, Any]] = []
         self.ticks: asyncio.Queue[Tick] = asyncio.Queue()
         self.stop = asyncio.Event()
+        # Lockstep: the tick being waited for and who is still missing; resolved by _on_state.
+        self._tick_wait: tuple[int, set[int], asyncio.Future[None]] | None = None
         self.changed = asyncio.Event()
         self.loop_period_s = 0.0
         self.deadline_misses = 0
@@ -164,6 +174,7 @@ class Agent:
         self._entities: list[Any] = []
         # State subscriptions: one on every agent's key (flat), or one per cell around ours.
         self._state_cb: Callable[[Any], None] | None = None
+        self._inbox: deque[tuple[str, bytes, float]] = deque()  # realtime: (key, payload, arrival)
         self._flat_sub: Any = None
         self._cell_subs: dict[Cell, Any] = {}
         self.cell: Cell | None = None
@@ -181,7 +192,7 @@ class Agent:
             self._drop(exc.reason)
             return None
 
-    def _on_state(self, key: str, payload: bytes) -> None:
+    def _on_state(self, key: str, payload: bytes, received_at: float | None = None) -> None:
         sender = self.keys.agent_of(key)
         if sender == self.id:
             return
@@ -203,7 +214,9 @@ class Agent:
         peer.received_at = self.mono()
         self.rx_count += 1
         if msg.sent_at > 0 and self.clock.ready:
-            self.rx_latency.append(self.clock.now() - msg.sent_at)
+            arrived = self.clock.now() if received_at is None else self.clock.at(received_at)
+            self.rx_latency.append(arrived - msg.sent_at)
+        self._arrived(msg.agent, msg.tick)
         self.changed.set()
 
     def _on_alive(self, key: str, kind: zenoh.SampleKind) -> None:
@@ -215,7 +228,16 @@ class Agent:
         else:
             self.alive.discard(agent)
             self.peers.pop(agent, None)
+            self._arrived(agent, None)  # not waited for any more
         self.changed.set()
+
+    def _arrived(self, agent: int, tick: int | None) -> None:
+        """Lockstep: cross `agent` off the tick's missing list (tick None: it left)."""
+        w = self._tick_wait
+        if w is not None and (tick is None or tick == w[0]) and agent in w[1]:
+            w[1].discard(agent)
+            if not w[1] and not w[2].done():
+                w[2].set_result(None)
 
     def _on_reference(self, payload: bytes) -> None:
         msg: Reference | None = self._decode(Reference, payload)
@@ -305,20 +327,34 @@ class Agent:
             self._cell_subs.pop(c).undeclare()
 
     def _subscribe_states(self, key: str) -> Any:
-        """Lockstep: a callback per state (the tick waits on them). Realtime: a queue in Zenoh that
-        the tick drains (no Python, no GIL, no loop wake-up per message on Zenoh's threads)."""
+        """How states reach this agent.
+
+        Lockstep: each state wakes the tick that waits on it. Realtime: Zenoh's thread only files
+        the state with its arrival time (so delivery latency is measured), and the tick takes the
+        lot in; with queue_states (many agents per process) they wait in a queue inside Zenoh
+        instead, costing no Python at all until the tick (no arrival time then).
+        """
         assert self._state_cb is not None and self.view is not None
         if self.view.mode == "lockstep":
             return self.session.declare_subscriber(key, self._state_cb)
-        return self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(STATE_QUEUE))
+        if self.queue_states:
+            return self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(STATE_QUEUE))
+        inbox, mono = self._inbox, self.mono
+        return self.session.declare_subscriber(
+            key, lambda smp: inbox.append((str(smp.key_expr), payload_bytes(smp), mono()))
+        )
 
     def _drain_states(self) -> None:
-        """Realtime: take in every state queued since the last tick."""
-        for sub in [self._flat_sub, *self._cell_subs.values()]:
-            if sub is None or self.view is None or self.view.mode == "lockstep":
-                continue
-            while (smp := sub.try_recv()) is not None:
-                self._on_state(str(smp.key_expr), payload_bytes(smp))
+        """Realtime: take in every state filed or queued since the last tick."""
+        inbox = self._inbox
+        while inbox:
+            self._on_state(*inbox.popleft())
+        if self.queue_states:
+            for sub in [self._flat_sub, *self._cell_subs.values()]:
+                if sub is None:
+                    continue
+                while (smp := sub.try_recv()) is not None:
+                    self._on_state(str(smp.key_expr), payload_bytes(smp))
 
     def _heard(self, s: AgentState) -> bool:
         """Whether this robot still hears j's state key (always, with the flat key space)."""
@@ -562,6 +598,10 @@ class Agent:
         if not isinstance(graph, RangeGraph) or graph.cell_m is None:
             return need
         v_max = self.view.limits.v_max_m_s
+        if k > 2:  # only robots heard lately can matter; forget those silent for two ticks (gone)
+            for j in [j for j, p in self.peers.items() if p.latest is not None and p.latest.tick < k - 2]:
+                del self.peers[j]
+            need &= self.peers.keys()
         out = set()
         for j in need:
             peer = self.peers.get(j)
@@ -585,26 +625,24 @@ class Agent:
     async def _await_tick_states(
         self, k: int, xy: tuple[float, float], jumps: dict[int, float]
     ) -> dict[int, AgentState]:
-        while True:
-            got = {}
-            missing = False
-            for j in self._lockstep_required(k, xy, jumps):
-                peer = self.peers.get(j)
-                s = peer.at_tick(k) if peer else None
-                if s is None:
-                    missing = True
-                    break
+        """The tick-k states of the agents that matter this tick (decided once; each arrival crosses
+        one off, so a tick costs O(N + messages) and no task per message)."""
+        need = self._lockstep_required(k, xy, jumps) & self.alive
+        missing = {j for j in need if (p := self.peers.get(j)) is None or p.at_tick(k) is None}
+        if missing:
+            done = asyncio.get_running_loop().create_future()
+            self._tick_wait = (k, missing, done)
+            try:
+                await asyncio.wait({done, self._stop_task}, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                self._tick_wait = None
+        got = {}
+        for j in need & self.alive:
+            peer = self.peers.get(j)
+            s = peer.at_tick(k) if peer else None
+            if s is not None:
                 got[j] = s
-            if not missing:
-                return got
-            self.changed.clear()
-            waiter = asyncio.ensure_future(self.changed.wait())
-            stopper = asyncio.ensure_future(self.stop.wait())
-            await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)
-            waiter.cancel()
-            stopper.cancel()
-            if self.stop.is_set():
-                return got
+        return got
 
     def _lockstep_neighbours(self, q: np.ndarray, states: dict[int, AgentState]) -> list[int]:
         assert self.view is not None
@@ -619,15 +657,23 @@ class Agent:
         return sorted(states)
 
     async def _run_lockstep(self) -> None:
+        self._stop_task = asyncio.ensure_future(self.stop.wait())
+        try:
+            await self._lockstep_loop()
+        finally:
+            self._stop_task.cancel()
+
+    async def _lockstep_loop(self) -> None:
         while not self.stop.is_set():
-            getter = asyncio.ensure_future(self.ticks.get())
-            stopper = asyncio.ensure_future(self.stop.wait())
-            await asyncio.wait({getter, stopper}, return_when=asyncio.FIRST_COMPLETED)
-            stopper.cancel()
-            if not getter.done():
-                getter.cancel()
-                return
-            tick = getter.result()
+            if self.ticks.empty():
+                getter = asyncio.ensure_future(self.ticks.get())
+                await asyncio.wait({getter, self._stop_task}, return_when=asyncio.FIRST_COMPLETED)
+                if not getter.done():
+                    getter.cancel()
+                    return
+                tick = getter.result()
+            else:
+                tick = self.ticks.get_nowait()
             if self.pending_reference is not None and self.pending_reference.revision <= tick.ref_revision:
                 self._adopt_reference()
             assert self.view is not None
@@ -639,13 +685,6 @@ class Agent:
             if self.stop.is_set():
                 return
             nbrs = self._lockstep_neighbours(q, states)
-            if log.isEnabledFor(logging.DEBUG):
-                near = {
-                    j: (p.latest.tick, round(math.hypot(p.latest.x - q[0], p.latest.y - q[1]), 3))
-                    for j, p in self.peers.items()
-                    if p.latest is not None and math.hypot(p.latest.x - q[0], p.latest.y - q[1]) < 1.0
-                }
-                log.debug("tick %d cell %s states %s nbrs %s near %s", tick.k, self.cell, sorted(states), nbrs, near)
             v, w = self._law(e, th_e, q, v_d, w_d, [states[j] for j in nbrs])
             self._step(tick.k, v, w, nbrs, self.view.period_s)
 
@@ -668,12 +707,17 @@ class Agent:
     def _realtime_neighbours(self, t: float, q: np.ndarray) -> list[AgentState]:
         assert self.view is not None
         fresh: dict[int, AgentState] = {}
+        gone = []
         for j, peer in self.peers.items():
             s = peer.latest
             if s is None or j not in self.alive or s.tick < 0:
                 continue
             if t - s.t <= self.max_age_s:
                 fresh[j] = s
+            elif t - s.t > FORGET_AFTER * self.max_age_s:  # left our cells (or stalled) long ago
+                gone.append(j)
+        for j in gone:
+            del self.peers[j]
         graph = self.view.scenario.graph
         if isinstance(graph, RangeGraph):
             xy = {j: (s.x, s.y) for j, s in fresh.items()}

@@ -37,6 +37,12 @@ class MissionClock:
             raise RuntimeError("mission clock not synchronised yet")
         return self._mono() + self._offset
 
+    def at(self, local: float) -> float:
+        """Mission time at a monotonic instant of this host."""
+        if self._offset is None:
+            raise RuntimeError("mission clock not synchronised yet")
+        return local + self._offset
+
     def local_time_of(self, t_mission: float) -> float:
         """The monotonic instant at which mission time reaches t_mission."""
         if self._offset is None:
