@@ -92,10 +92,11 @@ class FormationView:
     def __post_init__(self) -> None:
         g = self.scenario.formation_gains()
         i = self.index
-        self.c_e = g.c_e[i]
+        # Copies of robot i's rows: views would keep the (N, N, 2) matrices alive in every agent.
+        self.c_e = g.c_e[i].copy()
         self.c_theta = float(g.c_theta[i])
-        self.pair_sigma = g.pair_sigma[i]  # (N, 2)
-        self.pair_theta = g.pair_theta[i]  # (N,)
+        self.pair_sigma = g.pair_sigma[i].copy()  # (N, 2)
+        self.pair_theta = g.pair_theta[i].copy()  # (N,)
         self.fixed_neighbours: set[int] | None = (
             None if g.adjacency is None else {int(j) + 1 for j in np.flatnonzero(g.adjacency[i])}
         )
