@@ -40,9 +40,9 @@ LIMITS = """## What limits scale here
 
 - **Python per tick, per agent.** The tick benchmark above is the floor: a few hundred µs of
   Python for the desired state (pydantic models evaluated with numpy on one-element arrays), the
-  law, the plant and the put, plus a few µs per neighbour state taken in. On 2 cores that caps
-  the formation at roughly 2 / (fixed + states heard × per-state) agent-ticks per second, before
-  Zenoh's own threads, the supervisor (which receives every state) and the event loops.
+  law, the plant and the put, plus a few µs per neighbour state taken in. Two cores give at most
+  2 core-seconds per second divided by that per-tick cost, before Zenoh's own threads, the
+  supervisor (which takes in every state) and the event loops take their share.
 - **Messages per agent.** With flat keys every agent takes in every state: cost grows with N per
   agent and N² in all. Partitioned keys make it grow with the robots in the 9 cells around an
   agent (compare `msgs_received_per_agent_s` in the two lattice tables).
@@ -131,11 +131,13 @@ def render(results: Path) -> str:
     cols += ["cpu_per_agent", "msgs_received_per_agent_s", "note"]
     flat, cells = load("scale-flat-lattice"), load("scale-cells")
     if cells:
+        best_cells = cells["largest_n_under_1pct_misses"]["20.0"] or "none of the sizes tried"
         body = (
             "The lattice demo (`demo-lattice`: 0.5 m spacing, range 0.6 m, up to 8 neighbours) in `swarm host` "
             "processes of 25 agents, cells of 1 m: each agent hears its 9 cells only.\n\n"
             + table(annotate(cells["points"]), cols)
-            + f"\n\nLargest N with < 1 % misses: {cells['largest_n_under_1pct_misses']}."
+            + f"\n\nLargest N with < 1 % misses: {best_cells} "
+            "(one host of 25 agents with flat keys holds 20 Hz with 0 % misses, table below)."
         )
         out.append(section("Scale with hosts and partitioned keys (realtime, 20 Hz)", "scale-cells", body))
     else:
@@ -149,7 +151,11 @@ def render(results: Path) -> str:
     if d := load("scale-lockstep"):
         lcols = ["agents", "processes", "sim_s_per_wall_s", "wall_ms_per_tick", "cpu_per_agent"]
         lcols += ["rss_mib_per_process", "note"]
-        body = "The lattice demo in lockstep (dt 50 ms), 125 agents per host process, cells of 1 m.\n\n"
+        body = (
+            "The lattice demo in lockstep (dt 50 ms), 125 agents per host process, cells of 1 m, 2 s of mission "
+            "time (40 ticks). Every tick is a barrier across all processes; the wall time per tick grows faster "
+            "than N (per-message loop callbacks in each host, the supervisor taking in every state).\n\n"
+        )
         out.append(section("Lockstep scale", "scale-lockstep", body + table(annotate(d["points"]), lcols)))
     else:
         missing.append("scale-lockstep")
@@ -158,7 +164,8 @@ def render(results: Path) -> str:
         rows += [{"run": k, **v} for k, v in d.items() if k.startswith(("one_process", "hosts"))]
         body = (
             f"`{d['scenario']}` (12 robots, dt {d['dt_s'] * 1e3:g} ms, below its sampled-stability limit of about "
-            f"1.2 ms), {d['duration_s']:g} s of mission time, measured in the same invocation. Start-up excluded.\n\n"
+            f"1.2 ms), {d['duration_s']:g} s of mission time, measured in the same invocation. Start-up excluded. "
+            "`--duration 60` runs the whole scenario (about 22 min at these rates).\n\n"
             + table(rows, ["run", "processes", "agents_per_process", "sim_s_per_wall_s", "wall_ms_per_tick", "ticks"])
         )
         out.append(section("Lockstep speed", "lockstep", body))
@@ -174,8 +181,11 @@ def render(results: Path) -> str:
         body = (
             "`thesis-4.3.1` with the thesis's nominal gains (stable only below dt ≈ 5 ms) live in 3 agent "
             "processes.\n\n"
-            + table(d["points"], ["rate_hz", "achieved_rate_hz", "deadline_miss_pct", "cpu_per_agent", "final_max_e_m"])
-            + f"\n\nHighest rate with < 1 % misses: {d['highest_rate_under_1pct_misses_hz']} Hz."
+            + table(
+                annotate(d["points"]),
+                ["rate_hz", "achieved_rate_hz", "deadline_miss_pct", "cpu_per_agent", "final_max_e_m", "note"],
+            )
+            + f"\n\nHighest rate with < 1 % misses: {d['highest_rate_under_1pct_misses_hz'] or 'none of those tried'}."
         )
         refused = [p["rate_hz"] for p in d["points"] if "exited with 3" in p.get("output_tail", "")]
         if refused:
