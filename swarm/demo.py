@@ -15,6 +15,12 @@ import numpy as np
 
 from swarm.scenario import Scenario
 
+#: Both demos: the saturated law (4.41)-(4.43) with bounds that fit a 20-50 Hz loop.
+SATURATED_50HZ: dict[str, Any] = {
+    "law": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.3}, "beta": {"kind": "tanh", "bound": 0.8}},
+    "limits": {"v_max_m_s": 1.0, "omega_max_rad_s": 2.5},
+}
+
 
 def switching_demo(n: int = 6, duration_s: float = 40.0, seed: int = 7) -> Scenario:
     if n < 3:
@@ -36,8 +42,7 @@ def switching_demo(n: int = 6, duration_s: float = 40.0, seed: int = 7) -> Scena
         "formation": "demo",
         "duration_s": duration_s,
         "dt_s": 0.02,
-        "law": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.3}, "beta": {"kind": "tanh", "bound": 0.8}},
-        "limits": {"v_max_m_s": 1.0, "omega_max_rad_s": 2.5},
+        **SATURATED_50HZ,
         "reference": {
             "trajectory": {
                 "kind": "circle",
@@ -98,8 +103,7 @@ def lattice_demo(n: int = 36, duration_s: float = 30.0, spacing_m: float = 0.5, 
         "formation": "lattice",
         "duration_s": duration_s,
         "dt_s": 0.05,
-        "law": {"name": "saturated", "alpha": {"kind": "tanh", "bound": 0.3}, "beta": {"kind": "tanh", "bound": 0.8}},
-        "limits": {"v_max_m_s": 1.0, "omega_max_rad_s": 2.5},
+        **SATURATED_50HZ,
         "reference": {
             "trajectory": {"kind": "line", "start": list(start), "velocity_m_s": [0.1, 0.0]},
             "shape": {"kind": "constant", "offsets_m": [list(o) for o in offsets]},

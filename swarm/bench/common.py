@@ -97,3 +97,16 @@ def write(result: dict[str, Any], path: str | None) -> None:
     print(text)
     if path:
         Path(path).write_text(text + "\n")
+
+
+def sample_state(**fields: Any) -> Any:
+    """A realistic AgentState (every field set) for payload sizes and timings; fields override."""
+    from swarm.runtime.messages import AgentState
+
+    base: dict[str, Any] = dict(
+        agent=7, seq=123456, tick=4321, t=86.42, x=1.234, y=-2.345, theta=0.5, e_x=0.01, e_y=-0.02,
+        theta_e=0.003, v=0.3, omega=-0.1, input_tick=4321, neighbours=[1, 2, 3, 4], candidates=[1, 2, 3, 4],
+        loop_period_s=0.02, nbr_age_max_s=0.02, sent_at=86.4201, rx_latency_p50_s=0.0003, rx_latency_p99_s=0.002,
+        rx_rate_hz=250.0, nbr_age_p99_s=0.02, mode="realtime",
+    )  # fmt: skip
+    return AgentState(**(base | fields))

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarm.bench.common import launch_and_measure, machine, write
+from swarm.bench.common import launch_and_measure, machine, sample_state, write
 
 PONG = """
 import sys, time, zenoh
@@ -85,34 +85,9 @@ def runtime_latency(n: int, duration: float) -> dict[str, Any]:
 
 
 def payload_size() -> int:
-    from swarm.runtime.messages import AgentState, encode
+    from swarm.runtime.messages import encode
 
-    s = AgentState(
-        agent=7,
-        seq=123456,
-        tick=4321,
-        t=86.42,
-        x=1.234,
-        y=-2.345,
-        theta=0.5,
-        e_x=0.01,
-        e_y=-0.02,
-        theta_e=0.003,
-        v=0.3,
-        omega=-0.1,
-        input_tick=4321,
-        neighbours=[1, 2, 3, 4],
-        candidates=[1, 2, 3, 4],
-        loop_period_s=0.02,
-        nbr_age_max_s=0.02,
-        sent_at=86.4201,
-        rx_latency_p50_s=0.0003,
-        rx_latency_p99_s=0.002,
-        rx_rate_hz=250.0,
-        nbr_age_p99_s=0.02,
-        mode="realtime",
-    )
-    return len(encode(s))
+    return len(encode(sample_state()))
 
 
 def main(argv: list[str]) -> int:

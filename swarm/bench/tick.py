@@ -18,7 +18,7 @@ import time
 import timeit
 from typing import Any
 
-from swarm.bench.common import machine, write
+from swarm.bench.common import machine, sample_state, write
 
 
 def stages(n: int, repeat: int = 3000) -> dict[str, float]:
@@ -27,7 +27,7 @@ def stages(n: int, repeat: int = 3000) -> dict[str, float]:
     from swarm.demo import lattice_demo
     from swarm.plant import SimulatedUnicycle
     from swarm.runtime.agent import Agent, FormationView
-    from swarm.runtime.messages import AgentState, encode
+    from swarm.runtime.messages import encode
     from swarm.runtime.transport import zenoh_config
 
     base = lattice_demo(n)
@@ -40,22 +40,7 @@ def stages(n: int, repeat: int = 3000) -> dict[str, float]:
     agent.clock.observe(1.0, time.monotonic())
     q, e, th, v_d, w_d = agent._own_errors(1.0)
     nbrs = [
-        AgentState(
-            agent=j,
-            seq=1,
-            tick=20,
-            t=1.0,
-            x=float(q[0]) + 0.1 * j,
-            y=float(q[1]),
-            theta=0.0,
-            e_x=0.01,
-            e_y=0.0,
-            theta_e=0.0,
-            v=0.0,
-            omega=0.0,
-            input_tick=20,
-            candidates=[5],
-        )
+        sample_state(agent=j, seq=1, tick=20, t=1.0, x=float(q[0]) + 0.1 * j, y=float(q[1]), candidates=[5])
         for j in (1, 2, 3, 4)
     ]
     payloads = [encode(m) for m in nbrs]
