@@ -57,7 +57,8 @@ Profiles were taken with py-spy (`pip install -e '.[profile]'`, then
 `swarm launch demo-lattice -n 100 --hosts 4 --cell 1.0 --dt 0.05 --mode realtime`). Before the
 changes of this round, per-message handling (decode with a field-by-field finiteness walk, a
 loop wake-up per message) took about half of the interpreter's time; the decoder now checks the
-scalar floats at once (1.7 µs per state) and hosts drain a Zenoh queue at the tick.
+scalar floats at once (taking in one state, decode included, is the tick benchmark's last stage)
+and hosts drain a Zenoh queue at the tick.
 """
 
 

@@ -65,7 +65,6 @@ class Peer:
     """What this agent knows of another agent: its latest states (a few ticks) and liveliness."""
 
     history: deque[AgentState] = field(default_factory=lambda: deque(maxlen=8))
-    received_at: float = 0.0
     last_seq: int = -1
 
     @property
@@ -212,7 +211,6 @@ class Agent:
             return
         peer.last_seq = msg.seq
         peer.history.append(msg)
-        peer.received_at = self.mono()
         self.rx_count += 1
         if msg.sent_at > 0 and self.clock.ready:
             arrived = self.clock.now() if received_at is None else self.clock.at(received_at)
