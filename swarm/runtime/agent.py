@@ -3,8 +3,9 @@
 One tick, for all B robots at once (swarm/core/step.py):
     neighbour states in (PeerTable) -> observe: own e_i, theta_i^e -> neighbour choice (peers.py)
     -> act: law, limits, plant step -> states out (one key and publication per robot)
-Lockstep: a Tick(k) makes the node publish its robots' states at t_k, wait for the tick-k states
-of the robots they may couple with, then act. Realtime: the RealtimeDriver ticks at t_k = k *
+Lockstep: a Tick grants ticks k .. last; for each, the node publishes its robots' states at t_j,
+waits for the tick-j states of the robots they may couple with, then acts (the supervisor gets
+the states in logs, off the critical path). Realtime: the RealtimeDriver ticks at t_k = k *
 period of the supervisor's mission clock with the freshest states heard.
 Each robot keeps its own key, liveliness token, neighbour set and perturbation queryable; robots
 of one host hear each other through the bus like any other.
@@ -15,6 +16,8 @@ from __future__ import annotations
 import asyncio
 import logging
 from dataclasses import dataclass
+
+import numpy as np
 
 from swarm.exceptions import SwarmError
 from swarm.runtime.bus import Bus, Sample
@@ -31,7 +34,7 @@ from swarm.runtime.trust import control_problem, reference_problem, tick_problem
 from swarm.scenario import parse_scenario_json
 
 log = logging.getLogger("swarm.agent")
-#: Lockstep ticks held before the node takes them (the supervisor sends one per completed tick).
+#: Lockstep windows held before the node takes them (the supervisor sends one per half window).
 TICK_QUEUE = 64
 #: Lockstep: a peer whose tick-k state has not come within max(these, 10x the slowest wait so far)
 #: is not waited for on that tick (the supervisor's tick timeout has the same defaults).
@@ -259,7 +262,9 @@ class AgentNode:
 
     # ---- the two timing modes, one step ----
 
-    async def _lockstep_tick(self, tick: Tick) -> None:
+    async def _lockstep_window(self, tick: Tick) -> None:
+        """The granted ticks tick.k .. tick.final, one after the other, each waiting for the tick-j
+        states it couples with; the states go to the supervisor in logs (Robots.flush_log)."""
         if self.pending_reference is not None and self.pending_reference.revision <= tick.ref_revision:
             self._adopt_pending()
         assert self.robots is not None and self.view is not None and self.run_id is not None
@@ -267,13 +272,25 @@ class AgentNode:
         if problem:
             self.inbound.drop(problem)
             return
-        self.next_k += 1
-        robots = self.robots
-        obs = robots.begin_lockstep(tick)
-        if robots.missing_at(tick):
-            await self._await_peers(tick)
-        if not self.stop.is_set():
-            robots.finish_lockstep(tick, obs)
+        robots, period = self.robots, self.view.period_s
+        later: dict[int, list[tuple[int, float, float]]] = {}
+        for j, agent, dx, dy in tick.later:
+            later.setdefault(j, []).append((agent, dx, dy))
+        # The reference over the window's grid in one call (as the simulator does over its whole grid).
+        desired = robots.core.desired(np.arange(tick.k, tick.final + 1) * period)
+        for j in range(tick.k, tick.final + 1):
+            if self.stop.is_set():
+                break
+            step = tick if j == tick.k else Tick(k=j, t=j * period, perturbations=later.get(j, []), run=tick.run)
+            self.next_k = j + 1
+            obs = robots.begin_lockstep(step, desired, j - tick.k)
+            if robots.missing_at(step):
+                await self._await_peers(step)
+            if self.stop.is_set():
+                break
+            robots.finish_lockstep(step, obs)
+            robots.flush_log(due_only=True)
+        robots.flush_log()
 
     async def _await_peers(self, tick: Tick) -> None:
         """Wait for the tick-k states still missing; a peer silent past the timeout (live token, no
@@ -354,7 +371,7 @@ class AgentNode:
         robots.hello()
         try:
             if self.view.mode == "lockstep":
-                await run_lockstep(self.ticks, self._lockstep_tick, self.stop)
+                await run_lockstep(self.ticks, self._lockstep_window, self.stop)
             else:
                 await self._run_realtime()
         finally:

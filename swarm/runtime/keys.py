@@ -4,11 +4,12 @@ swarm/<f>/agent/<i>/state         AgentState, put by agent i every tick (flat ke
 swarm/<f>/cell/<cx>/<cy>/agent/<i>/state
                                   the same with a range-partitioned key space (graph.cell_m): agent
                                   i puts on the cell it is in, and on both cells on a crossing tick
+swarm/<f>/agent/<i>/log           StateLog: lockstep, agent i's states since its last log (to the supervisor)
 swarm/<f>/agent/<i>/alive         liveliness token of agent i
 swarm/<f>/agent/<i>/cmd/perturb   queryable of agent i: displace the robot (supervisor only)
 swarm/<f>/reference               Reference: queryable (current) and put (on change), by the supervisor
 swarm/<f>/clock                   Clock: mission time, realtime mode
-swarm/<f>/tick                    Tick: lockstep mode, one per tick
+swarm/<f>/tick                    Tick: lockstep mode, a window of ticks
 swarm/<f>/control                 Control: stop
 swarm/<f>/metrics                 Metrics: live formation metrics, by the supervisor
 swarm/<f>/events                  Event: perturbation, edges, joins/leaves, drops
@@ -53,6 +54,13 @@ class Keys:
     def all_states(self) -> str:
         """Every agent's state, flat or partitioned (`**` also matches no chunk at all)."""
         return f"{self.base}/**/agent/*/state"
+
+    def log(self, agent: int) -> str:
+        return f"{self.base}/agent/{agent}/log"
+
+    @property
+    def all_logs(self) -> str:
+        return f"{self.base}/agent/*/log"
 
     def alive(self, agent: int) -> str:
         return f"{self.base}/agent/{agent}/alive"

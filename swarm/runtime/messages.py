@@ -66,7 +66,13 @@ class Reference(msgspec.Struct, kw_only=True):
 
 
 class Tick(msgspec.Struct, kw_only=True):
-    """Lockstep: advance to tick k at mission time t; perturbations [agent, dx, dy] apply first."""
+    """Lockstep: advance to tick k at mission time t; perturbations [agent, dx, dy] apply first.
+
+    A window of ticks: with `last` > k the agents go on through ticks k + 1 .. last by themselves
+    (t_j = j * period, the scheduled perturbations of those ticks in `later` as [tick, agent, dx, dy]),
+    each tick still waiting for the tick-j states it couples with; the supervisor grants the next
+    window before this one runs out, so it is never on a tick's critical path.
+    """
 
     schema: int = SCHEMA
     k: int
@@ -74,6 +80,22 @@ class Tick(msgspec.Struct, kw_only=True):
     perturbations: list[tuple[int, float, float]] = []
     ref_revision: int = 0
     run: str = ""
+    last: int = -1  # the window's last tick; -1 (or k): this tick only
+    later: list[tuple[int, int, float, float]] = []
+
+    @property
+    def final(self) -> int:
+        """The last tick of this window."""
+        return max(self.k, self.last)
+
+
+class StateLog(msgspec.Struct, kw_only=True):
+    """Lockstep: the states robot `agent` published since its last log, each the exact payload it
+    put on its state key, for the supervisor to record (off every tick's critical path)."""
+
+    schema: int = SCHEMA
+    agent: int
+    states: list[bytes]
 
 
 class Clock(msgspec.Struct, kw_only=True):
@@ -198,7 +220,7 @@ class Decoder:
         fields = msgspec.structs.fields(kind)
         scalars = [f.name for f in fields if f.type is float]
         self._scalars = operator.attrgetter(*scalars) if len(scalars) > 1 else None
-        plain: list[Any] = [int, str, bool, list[int], dict[str, int], list[int] | None]
+        plain: list[Any] = [int, str, bool, list[int], dict[str, int], list[int] | None, list[bytes]]
         plain += [] if self._scalars is None else [float]
         self._walk = [f.name for f in fields if f.type not in plain]
 

@@ -1,9 +1,9 @@
 """What the supervisor does when: the mission plan, as pure functions (no I/O, no clock, no bus).
 
-Lockstep: ticks k = 0 .. steps + 1 are put one after the other (t_k = k * period; the last one
-only collects the inputs of tick `steps`), each with the scheduled perturbations due at k, and
-tick k + 1 goes out once every agent it waits for has reported tick k (an agent silent for the
-tick timeout is no longer waited for, until it reports again).
+Lockstep: ticks k = 0 .. steps + 1 (t_k = k * period; the last one only collects the inputs of
+tick `steps`) are granted in windows (`window`), each tick with the scheduled perturbations due at
+k; tick k is complete once every agent it waits for has reported it (an agent silent for the tick
+timeout is no longer waited for, until it reports again).
 Realtime: the mission clock runs until duration + 2 periods; a tick counts as complete once every
 live agent has reported its input, or a second after it; scheduled perturbations are sent
 PERTURB_LEAD_S before they are due and applied by the agents at their first tick t >= t_s.
@@ -66,6 +66,15 @@ class Mission:
         """The Tick message that starts lockstep tick k (of run `run`)."""
         due = list(self.due.get(k, []))
         return Tick(k=k, t=k * self.period_s, perturbations=due, ref_revision=ref_revision, run=run)
+
+    def window(self, k: int, size: int, ref_revision: int, run: str = "") -> Tick:
+        """The Tick that grants ticks k .. k + size - 1 (not past the last), with their scheduled
+        perturbations."""
+        last = min(k + size - 1, self.lockstep_ticks[-1])
+        tick = self.tick(k, ref_revision, run)
+        tick.last = last
+        tick.later = [(j, a, dx, dy) for j in sorted(self.due) if k < j <= last for a, dx, dy in self.due[j]]
+        return tick
 
     def metrics_every(self, metrics_hz: float) -> int:
         """Lockstep: publish metrics every this many ticks (about metrics_hz in simulated time)."""

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from swarm.core.plant import SimulatedUnicycles
+from swarm.core.reference import DesiredStates
 from swarm.core.step import Neighbours, Observation
 from swarm.runtime.bus import Bus, Handle, Sample
 from swarm.runtime.cells import Cell, CellListener, CellPublisher, cell_of
@@ -24,7 +25,7 @@ from swarm.runtime.handoff import Handoff, Stamped
 from swarm.runtime.health import Health
 from swarm.runtime.inbound import Inbound
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Tick, encode
+from swarm.runtime.messages import AgentState, StateLog, Tick, encode
 from swarm.runtime.peers import Heard, PeerTable, in_range, realtime_choice, slots
 from swarm.runtime.perturbations import Perturbations
 from swarm.runtime.reach import lockstep_required
@@ -32,6 +33,10 @@ from swarm.runtime.states import robot_state
 from swarm.runtime.trust import state_problem
 
 log = logging.getLogger("swarm.agent")
+#: Lockstep: a robot's states go to the supervisor in a StateLog every this many ticks, or sooner
+#: (LOG_S of wall time since the last, the end of a granted window, the end of the run).
+LOG_TICKS = 64
+LOG_S = 0.02
 
 
 class Robots:
@@ -79,6 +84,10 @@ class Robots:
         self._subscribe: Callable[[str], Handle] | None = None
         self._cells: CellListener | None = None
         self._pubs: list[Any] = []
+        self._log_pubs: list[Any] = []
+        self._logs: list[list[bytes]] = [[] for _ in ids]
+        self._logged_at = 0.0
+        self._now: Callable[[], float] = lambda: 0.0
         self.retune(view)
 
     def retune(self, view: FormationView) -> None:
@@ -124,6 +133,9 @@ class Robots:
             self._cells = CellListener(lambda c: subscribe(self.keys.cell_states(c)))
             self._cells.follow(self._own_cells(self.plants.pose))
             self._pubs = [self._cell_publisher(i) for i in self.ids]
+        if lockstep:
+            self._log_pubs = [self.bus.publisher(self.keys.log(i)) for i in self.ids]
+        self._now = now
         for i in self.ids:
             self._handles.append(self.bus.queryable(self.keys.agent_perturb(i), _forward(soon, on_perturb, i)))
         for i in self.ids:
@@ -152,7 +164,7 @@ class Robots:
         return [cell_of((float(x), float(y)), self.view.cell_m) for x, y in q[:, :2]]
 
     def close(self) -> None:
-        for h in [*self._handles, *self._pubs, *self._flat.values()]:
+        for h in [*self._handles, *self._pubs, *self._log_pubs, *self._flat.values()]:
             h.close()
         if self._cells is not None:
             self._cells.close()
@@ -229,6 +241,8 @@ class Robots:
             self.seq += 1
             msg = robot_state(self, b, i, k, t, obs, figures, sent_at, dropped, cells[b] if cells is not None else None)
             payload = encode(msg)
+            if self._log_pubs:
+                self._logs[b].append(payload)
             pub = self._pubs[b]
             if cells is None:
                 pub.put(payload)
@@ -238,6 +252,20 @@ class Robots:
     def hello(self) -> None:
         """State at tick -1: ready for tick 0."""
         self._publish(-1, 0.0, self.core.observe(0.0, self.plants.pose))
+        self.flush_log()
+
+    def flush_log(self, due_only: bool = False) -> None:
+        """Lockstep: send each robot's states since its last log to the supervisor (due_only: only
+        if LOG_TICKS states are waiting or LOG_S has passed)."""
+        if not self._log_pubs or not self._logs[0]:
+            return
+        now = self._now()
+        if due_only and len(self._logs[0]) < LOG_TICKS and now - self._logged_at < LOG_S:
+            return
+        self._logged_at = now
+        for b, i in enumerate(self.ids):
+            self._log_pubs[b].put(encode(StateLog(agent=i, states=self._logs[b])))
+            self._logs[b] = []
 
     def _act(
         self, k: int, obs: Observation, nbrs: Neighbours, nbr_ids: list[list[int]], dt: float, halted: bool = False
@@ -266,11 +294,12 @@ class Robots:
 
     # lockstep
 
-    def begin_lockstep(self, tick: Tick) -> Observation:
-        """Perturbations due, own errors, publish the tick-k states; note whose states are awaited."""
+    def begin_lockstep(self, tick: Tick, desired: DesiredStates | None = None, sample: int = 0) -> Observation:
+        """Perturbations due, own errors, publish the tick-k states; note whose states are awaited.
+        `desired`: the desired states over a grid whose sample `sample` is tick.t (else evaluated at t)."""
         self.current_k = tick.k
         self._perturb(tick.t, tick.k, [tuple(p) for p in tick.perturbations])  # type: ignore[misc]
-        obs = self.core.observe(tick.t, self.plants.pose)
+        obs = self.core.observe(tick.t, self.plants.pose, desired, sample)
         self._publish(tick.k, tick.t, obs)
         jumps = {a: math.hypot(dx, dy) for a, dx, dy in tick.perturbations}
         self._required = [self._required_for(b, tick.k, obs, jumps) for b in range(len(self.ids))]

@@ -34,6 +34,7 @@ from swarm.runtime.outcome import exit_code
 from swarm.runtime.stream import FLUSH_S
 from swarm.runtime.supervisor_bus import CLOCK_HZ, METRICS_HZ, SupervisorError, on_loop, request_perturbation
 from swarm.runtime.supervisor_disk import SupervisorDisk
+from swarm.runtime.trust import MAX_WINDOW
 from swarm.scenario import Scenario
 from swarm.scenario.conditions import Violation
 
@@ -44,6 +45,9 @@ ADOPT_WINDOW_S = 2.0
 #: Adoption: once one running agent is heard, wait at most this long to hear the others.
 GATHER_S = 0.5
 
+
+#: Lockstep: ticks granted per Tick message (swarm.runtime.messages.Tick).
+WINDOW_TICKS = 256
 
 #: Realtime: with no live agent at all for this long the run is aborted.
 EMPTY_S = 10.0
@@ -56,6 +60,8 @@ class Supervisor(SupervisorDisk):
     silence_s        realtime: a live agent with no state for this long is lost until heard again
                      (default max(2 s, 100 periods))
     adopt_window_s   realtime: watch this long for a running formation to adopt (0: never)
+    window_ticks     lockstep: ticks granted per Tick (the agents run through them by themselves;
+                     the next window goes out when half of this one is complete)
     flush_s          the stream's flush interval (swarm.runtime.stream)
     max_seq_step, state_window_s   the state intake's bounds (swarm.runtime.intake: 10^6, 2 s)
     run_id           default: 16 random hex digits
@@ -77,6 +83,7 @@ class Supervisor(SupervisorDisk):
         silence_s: float | None = None,
         adopt_window_s: float = ADOPT_WINDOW_S,
         flush_s: float = FLUSH_S,
+        window_ticks: int = WINDOW_TICKS,
         max_seq_step: int | None = None,
         state_window_s: float | None = None,
         run_id: str | None = None,
@@ -96,6 +103,9 @@ class Supervisor(SupervisorDisk):
         self.join_timeout_s = join_timeout_s
         self.allowed = allowed
         self.tick_timeout_s = tick_timeout_s if tick_timeout_s is not None else max(2.0, 100 * self.period_s)
+        if not 1 <= window_ticks <= MAX_WINDOW:
+            raise ValueError(f"window_ticks must be 1 .. {MAX_WINDOW}, not {window_ticks}")
+        self.window_ticks = window_ticks
         self.silence_s = silence_s if silence_s is not None else max(2.0, 100 * self.period_s)
         self.adopt_window_s = adopt_window_s if mode == "realtime" else 0.0
         self.flush_s = flush_s
@@ -151,34 +161,52 @@ class Supervisor(SupervisorDisk):
     # ---- lockstep ----
 
     async def _run_lockstep(self) -> None:
+        """Grant windows of ticks ahead of the slowest agent; record ticks as the logs complete them."""
         self.clock.set_origin(0.0)
         self.roster.start()
         self._start_stream()
         self._event("run-started", sorted(self.alive), t=0.0, mode=self.mode, run=self.run_id)
         every = self.mission.metrics_every(METRICS_HZ)
-        slowest = 0.0  # the longest a tick took to complete so far
-        for k in self.mission.lockstep_ticks:
+        last = self.mission.lockstep_ticks[-1]
+        slowest = 0.0  # the longest one tick took to complete so far
+        while self.done_k < last:
             if self.stop.is_set():
                 return
-            tick = self.mission.tick(k, self.revision, self.run_id)
-            self.issued_k = k
-            self._put(self.keys.tick, tick)
-            for agent, dx, dy in tick.perturbations:
-                self._event("perturbation", [agent], t=tick.t, dx_m=dx, dy_m=dy, source="schedule")
+            if self.issued_k < last and self.issued_k - self.done_k <= self.window_ticks // 2:
+                self._grant(self.issued_k + 1)
+            k = self.done_k + 1
             began = self.mono()
             timeout = max(self.tick_timeout_s, 10 * slowest)  # a slow formation is not a stuck one
-            if await self._wait(functools.partial(self.roster.tick_complete, k), timeout):
+            if await self._wait(functools.partial(self._progress, k), timeout):
                 slowest = max(slowest, self.mono() - began)
             else:
-                self._tick_timed_out(k, tick.t, timeout)
-            self.roster.forget(k - 2)
-            if k >= 1:
-                self._publish_edge_events(self.recorder.complete(k - 1))
-                if (k - 1) % every == 0:
-                    self._publish_metrics(k - 1)
+                self._tick_timed_out(k, k * self.period_s, timeout)
+            while self.done_k < last and self.roster.tick_complete(self.done_k + 1):
+                self.done_k += 1
+                k = self.done_k
+                if k >= 1:
+                    self._publish_edge_events(self.recorder.complete(k - 1))
+                    if (k - 1) % every == 0:
+                        self._publish_metrics(k - 1)
+            self.roster.forget(self.done_k - 2)
             if not self.alive:
                 raise SupervisorError("every agent has left the formation")
         self.ran_to_end = True
+
+    def _progress(self, k: int) -> bool:
+        """Tick k is complete, or the window needs topping up."""
+        if self.roster.tick_complete(k):
+            return True
+        last = self.mission.lockstep_ticks[-1]
+        return self.issued_k < last and self.issued_k - self.done_k <= self.window_ticks // 2
+
+    def _grant(self, k: int) -> None:
+        tick = self.mission.window(k, self.window_ticks, self.revision, self.run_id)
+        self.issued_k = tick.final
+        self._put(self.keys.tick, tick)
+        due = [(k, a, dx, dy) for a, dx, dy in tick.perturbations] + list(tick.later)
+        for j, agent, dx, dy in due:
+            self._event("perturbation", [agent], t=j * self.period_s, dx_m=dx, dy_m=dy, source="schedule")
 
     def _tick_timed_out(self, k: int, t: float, timeout: float) -> None:
         if self.stop.is_set():

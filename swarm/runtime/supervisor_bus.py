@@ -27,7 +27,7 @@ from swarm.runtime.bus import Bus, Publisher, Query, Sample
 from swarm.runtime.clock import MissionClock
 from swarm.runtime.intake import MAX_SEQ_STEP, WINDOW_S, OwnMessages, Refusals, StateIntake
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Decoder, Dropped, Event, Perturb, PerturbAck, Reference
+from swarm.runtime.messages import AgentState, Decoder, Dropped, Event, Perturb, PerturbAck, Reference, StateLog
 from swarm.runtime.messages import encode as _encode
 from swarm.runtime.mission import Mission, Roster, RunningFormation, retuned
 from swarm.runtime.recorder import Recorder
@@ -40,7 +40,9 @@ log = logging.getLogger("swarm.supervisor")
 CLOCK_HZ = 20.0
 METRICS_HZ = 5.0
 
-_PERTURB, _ACK = Decoder(Perturb), Decoder(PerturbAck)
+_PERTURB, _ACK, _LOG = Decoder(Perturb), Decoder(PerturbAck), Decoder(StateLog)
+#: Lockstep: most states one StateLog may carry (an agent logs every LOG_TICKS ticks or sooner).
+MAX_LOG_STATES = 4096
 
 
 class SupervisorError(RuntimeError):
@@ -97,7 +99,8 @@ class SupervisorBus:
         self.own = OwnMessages(self.keys, run_id)
         self.refusals = Refusals()
         self.watch = RunningFormation()
-        self.issued_k = -1  # lockstep: the last tick put
+        self.issued_k = -1  # lockstep: the last tick granted
+        self.done_k = -1  # lockstep: the last tick every waited-for agent has reported
         self.last_state_t: dict[int, float] = {}  # mission time each agent's last state was accepted
         self.revision_of: dict[int, int] = {}  # the reference revision of each agent's last accepted state
         self.stream: StreamWriter | None = None
@@ -133,9 +136,9 @@ class SupervisorBus:
         )
 
     def mission_time(self) -> float:
-        """Lockstep: the time of the last tick put; realtime: the mission clock (0 before the run)."""
+        """Lockstep: the time of the tick in progress (the first not complete); realtime: the mission clock (0 before the run)."""
         if self.mode == "lockstep":
-            return max(self.issued_k, 0) * self.period_s
+            return max(min(self.done_k + 1, self.mission.lockstep_ticks[-1]), 0) * self.period_s
         return self.clock.now() if self.clock.ready else 0.0
 
     @property
@@ -181,6 +184,23 @@ class SupervisorBus:
             admitted = self.intake.admit(s, self.mission_time() if self.clock.ready else None)
         if admitted:
             self._accept(s, sample.payload)
+
+    def _on_log(self, sample: Sample) -> None:
+        """Lockstep: an agent's states since its last log, each taken as if it came on its state key."""
+        try:
+            msg: StateLog = _LOG.decode(sample.payload)
+        except Dropped as exc:
+            self.dropped[exc.reason] += 1
+            return
+        if msg.agent != self.keys.agent_of(sample.key) or not 1 <= msg.agent <= self.scenario.size:
+            self.dropped["unknown_sender"] += 1
+            return
+        if len(msg.states) > MAX_LOG_STATES:
+            self.dropped["oversized"] += 1
+            return
+        key = self.keys.state(msg.agent)
+        for payload in msg.states:
+            self._on_state(Sample(key, payload))
 
     def _accept(self, s: AgentState, payload: bytes) -> None:
         if s.tick < 0 or self.mode == "lockstep":
@@ -275,7 +295,10 @@ class SupervisorBus:
             self._pub[key] = pub = bus.publisher(key)
             stack.enter_context(pub)
         stack.enter_context(bus.token(k.supervisor_alive))
-        stack.enter_context(bus.subscribe(k.all_states, on_loop(loop, self._on_state)))
+        if self.mode == "lockstep":  # the agents' logs: a few messages per window, not one per state
+            stack.enter_context(bus.subscribe(k.all_logs, on_loop(loop, self._on_log)))
+        else:
+            stack.enter_context(bus.subscribe(k.all_states, on_loop(loop, self._on_state)))
         stack.enter_context(bus.watch_alive(k.all_alive, on_loop(loop, self._on_alive)))
         for key in (k.tick, k.clock, k.control):  # its own, and anyone else's: refused
             stack.enter_context(bus.subscribe(key, on_loop(loop, self._on_command)))

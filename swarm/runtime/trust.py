@@ -17,6 +17,8 @@ MODES = ("lockstep", "realtime")
 FUTURE_S = 0.5
 #: Lockstep: states of ticks further ahead than this are not from a peer in step with us.
 AHEAD_TICKS = 2
+#: Lockstep: the most ticks one Tick may grant.
+MAX_WINDOW = 4096
 #: Longest period a reference may ask for.
 MAX_PERIOD_S = 10.0
 
@@ -43,6 +45,8 @@ def tick_problem(msg: Tick, run: str, expected_k: int, period_s: float) -> str |
         return "unexpected_tick"
     if abs(msg.t - msg.k * period_s) > 1e-9 * max(1.0, abs(msg.t)):
         return "off_grid"
+    if msg.final - msg.k >= MAX_WINDOW or any(not msg.k < j <= msg.final for j, *_ in msg.later):
+        return "bad_window"
     return None
 
 

@@ -18,6 +18,7 @@ from swarm.runtime.messages import (
     Perturb,
     PerturbAck,
     Reference,
+    StateLog,
     Tick,
     encode,
 )
@@ -85,7 +86,9 @@ class FakeAgent:
             neighbours=list(neighbours),
             **extra,
         )
-        self.bus.put(self.keys.state(self.id), encode(msg))
+        payload = encode(msg)
+        self.bus.put(self.keys.state(self.id), payload)
+        self.bus.put(self.keys.log(self.id), encode(StateLog(agent=self.id, states=[payload])))  # lockstep
 
     def _on_tick(self, s: Sample) -> None:
         tick: Tick = Decoder(Tick).decode(s.payload)
@@ -93,7 +96,8 @@ class FakeAgent:
             return
         self.ticks.append(tick)
         if self.auto:
-            self.state(tick.k)
+            for k in range(tick.k, tick.final + 1):
+                self.state(k)
 
     def _on_control(self, s: Sample) -> None:
         self.stopped = Decoder(Control).decode(s.payload)
@@ -143,7 +147,8 @@ def run(main: Callable[[], Coroutine[Any, Any, T]]) -> T:
 
 
 class Setup:
-    """A supervisor on its own session, three scripted agents, a watcher."""
+    """A supervisor on its own session, three scripted agents, a watcher. Lockstep grants one tick
+    per Tick unless window_ticks says otherwise (the tests script agents tick by tick)."""
 
     def __init__(
         self, tmp_path: Path, scenario: Scenario, mode: str = "lockstep", *, auto: bool = True, **kw: Any
@@ -152,7 +157,7 @@ class Setup:
         self.keys = Keys(scenario.formation)
         self.watch = Watcher(self.net, self.keys)
         self.bus: MemoryBus = self.net.session()
-        self.sup = Supervisor(scenario, mode, self.bus, tmp_path, **kw)
+        self.sup = Supervisor(scenario, mode, self.bus, tmp_path, **{"window_ticks": 1, **kw})
         self.agents = {i: FakeAgent(self.net, self.keys, i, auto=auto) for i in range(1, 4)}
 
     async def start(self) -> asyncio.Future[dict[str, Any]]:

@@ -28,6 +28,7 @@ from swarm.runtime.messages import (
     Perturb,
     PerturbAck,
     Reference,
+    StateLog,
     Tick,
     encode,
 )
@@ -38,7 +39,8 @@ GOOD: dict[type[msgspec.Struct], msgspec.Struct] = {
         ref_revision=2, deadline_misses=1, dropped={"malformed": 3}, degree_exceeded=4, cell=[0, -1]
     ),
     Reference: Reference(revision=3, scenario_json='{"name": "x"}', mode="realtime", period_s=0.02, alive=[1, 2]),
-    Tick: Tick(k=5, t=0.01, perturbations=[(2, 0.1, -0.1)], ref_revision=1),
+    Tick: Tick(k=5, t=0.01, perturbations=[(2, 0.1, -0.1)], ref_revision=1, last=9, later=[(7, 3, 0.2, 0.0)]),
+    StateLog: StateLog(agent=3, states=[b"\x80", b"\x81"]),
     Clock: Clock(seq=9, t=1.5, ref_revision=1),
     Control: Control(command="stop", reason="duration reached"),
     Perturb: Perturb(agent=2, dx=0.1, dy=-0.1, t_apply=3.0),
@@ -69,7 +71,11 @@ ids = [k.__name__ for k in KINDS]
 NON_FINITE_SLOTS: dict[type[msgspec.Struct], list[tuple[str, Any]]] = {
     AgentState: [(f, None) for f in ("t", "x", "y", "theta", "e_x", "e_y", "theta_e", "v", "omega", "sent_at")],
     Reference: [("period_s", None), ("resume", lambda bad: [(1, 0.1, 0.2, 0.3, 1.0), (2, 0.1, bad, 0.3, 1.0)])],
-    Tick: [("t", None), ("perturbations", lambda bad: [(2, 0.1, 0.0), (3, bad, 0.0)])],
+    Tick: [
+        ("t", None),
+        ("perturbations", lambda bad: [(2, 0.1, 0.0), (3, bad, 0.0)]),
+        ("later", lambda bad: [(6, 2, 0.1, 0.0), (7, 3, 0.0, bad)]),
+    ],
     Clock: [("t", None)],
     Perturb: [("dx", None), ("dy", None), ("t_apply", None)],
     Metrics: [("t", None), ("I", None), ("V", None), ("progress", None)]

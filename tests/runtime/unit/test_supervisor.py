@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from swarm.runtime.messages import LIFECYCLE, AgentState, Decoder, Perturb, Reference, encode
+from swarm.runtime.messages import LIFECYCLE, AgentState, Decoder, Perturb, Reference, StateLog, encode
 from swarm.runtime.supervisor import SupervisorError, request_perturbation
+from swarm.runtime.supervisor_bus import MAX_LOG_STATES
 from swarm.scenario import Perturbation, Scenario, load_scenario
 from tests.runtime.unit.supervised import DT, Setup, has_length, run, settle, small, until
 
@@ -166,12 +167,17 @@ def test_drops_are_counted_and_reported(tmp_path: Path) -> None:
         s = Setup(tmp_path, small())
         task = await s.start()
         s.join_all()
-        s.bus.put(s.keys.state(2), b"garbage")
-        s.agents[1].bus.put(s.keys.state(2), encode(_state_of(1)))  # agent 1 on agent 2's key
+        # Lockstep: the supervisor records the agents' logs (their state keys are the agents' business).
+        s.bus.put(s.keys.log(2), b"garbage")
+        s.bus.put(s.keys.log(2), encode(StateLog(agent=2, states=[b"garbage"])))
+        s.agents[1].bus.put(s.keys.log(2), encode(StateLog(agent=1, states=[encode(_state_of(1))])))  # on 2's key
+        s.bus.put(s.keys.log(2), encode(StateLog(agent=2, states=[encode(_state_of(1))])))  # 1's state in 2's log
+        s.bus.put(s.keys.log(2), encode(StateLog(agent=2, states=[b""] * (MAX_LOG_STATES + 1))))
+        s.bus.put(s.keys.state(2), b"garbage")  # not listened to in lockstep
         await until(lambda: bool(s.agents[2].ticks))
         s.agents[2].state(0, dropped={"malformed": 2})
         summary = await task
-        assert summary["runtime"]["dropped_by_supervisor"] == {"malformed": 1, "unknown_sender": 1}
+        assert summary["runtime"]["dropped_by_supervisor"] == {"malformed": 2, "unknown_sender": 2, "oversized": 1}
         dropped = [e for e in s.watch.events if e.kind == "messages-dropped"]
         assert len(dropped) == 1 and dropped[0].agents == [2] and dropped[0].detail == {"counts": {"malformed": 2}}
 

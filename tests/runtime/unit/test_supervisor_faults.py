@@ -17,7 +17,7 @@ import pytest
 from swarm.io import results
 from swarm.runtime.intake import OwnMessages, Refusals, StateIntake
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Reference, Tick, encode
+from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Reference, StateLog, Tick, encode
 from swarm.runtime.outcome import Presence, exit_code, outcome
 from swarm.runtime.recovery import recover
 from swarm.runtime.stream import StreamWriter, read_frames
@@ -128,6 +128,11 @@ def recorded_x(out: Path, agent: int) -> np.ndarray:
     return np.asarray(cols["x"][cols["agent"] == agent])
 
 
+def logged(bus: Any, keys: Keys, agent: int, state: AgentState) -> None:
+    """Lockstep: a state as the supervisor takes it, in a StateLog on the agent's log key."""
+    bus.put(keys.log(agent), encode(StateLog(agent=agent, states=[encode(state)])))
+
+
 def test_replayed_and_forged_states_are_never_recorded(tmp_path: Path) -> None:
     async def main() -> dict[str, Any]:
         s = Setup(tmp_path, small(), auto=False)
@@ -140,10 +145,10 @@ def test_replayed_and_forged_states_are_never_recorded(tmp_path: Path) -> None:
                 a.state(k)
             if k == 2:
                 forged = st(agent=1, seq=2, tick=0, x=99.0)  # agent 1's tick-0 state again, falsified
-                s.agents[2].bus.put(s.keys.state(1), encode(forged))
+                logged(s.agents[2].bus, s.keys, 1, forged)
                 hijack = st(agent=2, seq=10**12, tick=1, t=1e9, x=99.0)
-                s.agents[2].bus.put(s.keys.state(2), encode(hijack))
-                s.agents[2].bus.put(s.keys.state(2), encode(st(agent=2, seq=2**64 - 1, tick=1, x=99.0)))
+                logged(s.agents[2].bus, s.keys, 2, hijack)
+                logged(s.agents[2].bus, s.keys, 2, st(agent=2, seq=2**64 - 1, tick=1, x=99.0))
         return await task
 
     summary = run(main)
