@@ -52,7 +52,12 @@ def run_metrics(run: Run, scenario: Scenario) -> dict[str, Any]:
 
 
 def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violation]) -> dict[str, Any]:
+    """summary.json's content. Input maxima come twice: as commanded by the law (run.v, run.omega;
+    what Theorem 4.2.8's bounds (4.48), (4.49) speak of) and as applied, i.e. clipped to the
+    scenario's actuator limits (3.35) as every plant does (taken from the commanded inputs, so a
+    recording that stores only those reports the same)."""
     m = run_metrics(run, scenario)
+    v_app, w_app = scenario.limits.actuator_limits().apply(run.v, run.omega)
     t = run.t
     tol = scenario.settle_tolerance_m
     starts = phase_starts(run.events)
@@ -77,8 +82,10 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
             "V_final": rounded(m["V"][-1]),
             "final_e_norm_m": [rounded(x) for x in m["e_norm"][-1]],
             "final_sigma_max_m": rounded(m["sigma_max"][-1]),
-            "max_abs_v_m_s": rounded(np.abs(run.v).max()),
+            "max_abs_v_m_s": rounded(np.abs(run.v).max()),  # commanded by the law
             "max_abs_omega_rad_s": rounded(np.abs(run.omega).max()),
+            "max_abs_v_applied_m_s": rounded(np.abs(v_app).max()),  # after the limits (3.35)
+            "max_abs_omega_applied_rad_s": rounded(np.abs(w_app).max()),
             "settle_tolerance_m": tol,
             "tracking_settle": phase_settle_times(t, e_max, tol, starts),
             "coordination_settle": phase_settle_times(t, m["sigma_max"], tol, starts),
@@ -102,6 +109,11 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
             ("4.63" if pure else "4.48") + "_holds": bool(np.all(b.v_needed <= lim_a.v_max_m_s)),
             ("4.64" if pure else "4.49") + "_holds": bool(np.all(b.omega_needed_printed <= lim_a.omega_max_rad_s)),
             "tight_holds": bool(np.all(b.omega_needed_tight <= lim_a.omega_max_rad_s)),
+            "max_abs_v_commanded": rounded(np.abs(run.v).max()),
+            "max_abs_omega_commanded": rounded(np.abs(run.omega).max()),
+            "max_abs_v_applied": rounded(np.abs(v_app).max()),
+            "max_abs_omega_applied": rounded(np.abs(w_app).max()),
+            # Schema-1 names of the commanded maxima, kept for their readers.
             "max_abs_v_reached": rounded(np.abs(run.v).max()),
             "max_abs_omega_reached": rounded(np.abs(run.omega).max()),
             "v_within_v_bar": bool(np.abs(run.v).max() <= lim_a.v_max_m_s + 1e-12),

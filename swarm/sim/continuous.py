@@ -2,14 +2,14 @@
 
 The closed loop (4.1) with the law evaluated continuously is integrated by DOP853 (rtol 1e-12,
 atol 1e-13), restarted at every perturbation and every breakpoint of the reference (where
-omega_vc^d may jump), and sampled on the output grid t_k = k dt. A range graph is re-evaluated
-at each output point and held in between (the only sampled element of this mode).
+omega_vc^d may jump), and sampled on the output grid t_k = k dt. A range graph switches where a
+pair distance crosses its threshold, located as an integration event (swarm.sim.events), so the
+result does not depend on dt; the inputs recorded at t_k use the graph in force at t_k.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from swarm.core.geometry import FloatArray, wrap_angle
 from swarm.core.graph import BoolArray
@@ -17,9 +17,9 @@ from swarm.core.plant import unicycle_rate
 from swarm.core.run import Run
 from swarm.scenario import RangeGraph, Scenario
 from swarm.sim.boundary import at_tick_boundary
+from swarm.sim.events import ATOL, RTOL, integrate
 
-RTOL = 1e-12
-ATOL = 1e-13
+__all__ = ["ATOL", "RTOL", "simulate_continuous"]
 
 
 def simulate_continuous(scenario: Scenario) -> Run:
@@ -29,6 +29,7 @@ def simulate_continuous(scenario: Scenario) -> Run:
     ref = scenario.reference
     times = np.arange(steps + 1) * dt
     graph = scenario.graph
+    ranged = graph if isinstance(graph, RangeGraph) else None
 
     def rhs(t: float, x: FloatArray, adjacency: BoolArray) -> FloatArray:
         q = x.reshape(n, 3)
@@ -36,10 +37,9 @@ def simulate_continuous(scenario: Scenario) -> Run:
         _, _, v, omega = core.inputs(obs, core.all_visible(obs, adjacency))
         return unicycle_rate(q, v, omega).ravel()
 
-    # The integration restarts at perturbation ticks (and at every tick for a range graph,
-    # whose edges are held between ticks) and at the reference's breakpoints.
+    # The integration restarts at perturbation ticks and at the reference's breakpoints.
     perturb_at = scenario.displacements()
-    restart = set(range(steps + 1)) if isinstance(graph, RangeGraph) else {0, *perturb_at}
+    restart = {0, *perturb_at}
     stops = sorted(
         {float(times[k]) for k in restart if k <= steps}
         | {float(times[-1])}
@@ -50,28 +50,23 @@ def simulate_continuous(scenario: Scenario) -> Run:
     x = scenario.initial_states.ravel().copy()
     states = np.zeros((steps + 1, n * 3))
     adjacencies = np.zeros((steps + 1, n, n), dtype=bool)
-    adjacency = fixed
+    adjacency: BoolArray = fixed if fixed is not None else np.zeros((n, n), dtype=bool)
     previous: BoolArray | None = None
     for ta, tb in zip(stops, [*stops[1:], None], strict=True):
         k = int(round(ta / dt))
         if abs(k * dt - ta) < 1e-12 and k in restart:
             q = x.reshape(n, 3).copy()
             adjacency = at_tick_boundary(ta, q, perturb_at.get(k, []), graph, fixed, previous, run.events)
-            previous = adjacency
             x = q.ravel()
-            states[k] = x
-            adjacencies[k:] = adjacency
+            states[k], adjacencies[k] = x, adjacency
         if tb is None:
             break
-        grid = times[(times > ta + 1e-12) & (times < tb - 1e-12)]
-        sol = solve_ivp(rhs, (ta, tb), x, method="DOP853", t_eval=[*grid, tb], rtol=RTOL, atol=ATOL, args=(adjacency,))
-        if not sol.success:
-            raise RuntimeError(f"continuous integration failed on [{ta}, {tb}]: {sol.message}")
-        for tk, xk in zip(sol.t, sol.y.T, strict=True):
+        samples, x, adjacency = integrate(rhs, (ta, tb), x, adjacency, ranged, times, run.events)
+        previous = adjacency
+        for tk, xk, adj in samples:
             kk = int(round(tk / dt))
             if abs(kk * dt - tk) < 1e-9:
-                states[kk] = xk
-        x = sol.y[:, -1].copy()
+                states[kk], adjacencies[kk] = xk, adj
 
     des = core.desired(times)
     for k in range(steps + 1):
