@@ -29,8 +29,12 @@ from swarm.scenario.conditions import Violation, enforce
 from swarm.scenario.demo import lattice_demo, switching_demo
 
 ENV_PREFIX = "SWARM_"
-#: The realtime loop period when neither --dt nor SWARM_DT gives one.
+#: The realtime loop period when neither --dt nor SWARM_DT gives one; formations of more than
+#: LARGE_FORMATION robots run at LARGE_PERIOD_S (20 Hz: what a 2-core machine holds for 1000
+#: robots in hosts, docs/benchmarks.md).
 REALTIME_PERIOD_S = 0.02
+LARGE_FORMATION = 200
+LARGE_PERIOD_S = 0.05
 
 
 class SettingsError(SwarmError):
@@ -119,7 +123,8 @@ class Settings(BaseSettings):
     dt: Seconds | None = Field(
         None,
         description=f"lockstep tick / realtime loop period [s] (default: the scenario's tick in lockstep, "
-        f"{REALTIME_PERIOD_S:g} s in realtime; agents take the supervisor's)",
+        f"{REALTIME_PERIOD_S:g} s in realtime, {LARGE_PERIOD_S:g} s over {LARGE_FORMATION} robots; agents "
+        "take the supervisor's)",
     )
     duration: Seconds = Field(description="run length [s] (default: the scenario's)")
     graph: Annotated[str, AfterValidator(_graph)] | None = Field(
@@ -207,7 +212,9 @@ class Settings(BaseSettings):
         """The lockstep tick or realtime loop period: dt, else the scenario's tick or the realtime default."""
         if self.dt is not None:
             return self.dt
-        return s.dt_s if self.mode == "lockstep" else REALTIME_PERIOD_S
+        if self.mode == "lockstep":
+            return s.dt_s
+        return LARGE_PERIOD_S if s.size > LARGE_FORMATION else REALTIME_PERIOD_S
 
     def run_scenario(self, *, tick: bool | None = None) -> Scenario:
         """The scenario with the options applied: formation, duration, graph, law, normaliser, cell,

@@ -79,6 +79,15 @@ def in_range(d: FloatArray, was_edge: BoolArray, radius_m: float, hysteresis_m: 
 def connected_components(adj: BoolArray) -> list[list[int]]:
     """Connected components as sorted lists of 0-based indices."""
     n = adj.shape[0]
+    if n > 64:  # a thousand robots: the graph search in C (same components, same order)
+        from scipy.sparse import csr_array
+        from scipy.sparse.csgraph import connected_components as scc
+
+        _, labels = scc(csr_array(np.asarray(adj, dtype=bool)), directed=False)
+        groups: dict[int, list[int]] = {}
+        for k, label in enumerate(labels.tolist()):
+            groups.setdefault(label, []).append(k)
+        return sorted(groups.values(), key=lambda c: c[0])
     seen = np.zeros(n, dtype=bool)
     components: list[list[int]] = []
     for start in range(n):
@@ -109,19 +118,20 @@ def laplacian(weights: ArrayLike) -> FloatArray:
 
 def edge_list(adj: BoolArray) -> list[tuple[int, int]]:
     """Undirected edges (i < j) of an adjacency, 0-based."""
-    i, j = np.nonzero(np.triu(adj, 1))
-    return list(zip(i.tolist(), j.tolist(), strict=True))
+    i, j = np.nonzero(adj)  # row-major, so (i, j) with i < j come out in triu's order
+    keep = i < j
+    return list(zip(i[keep].tolist(), j[keep].tolist(), strict=True))
 
 
 def edge_events(t: float, before: BoolArray | None, after: BoolArray) -> list[dict[str, object]]:
     """edge-added / edge-removed events between two adjacencies (robot ids 1-based)."""
-    if before is None:
-        before = np.zeros_like(after)
-    out: list[dict[str, object]] = []
-    for kind, adj in (("edge-added", after & ~before), ("edge-removed", before & ~after)):
-        for i, j in edge_list(adj):
-            out.append({"t": t, "kind": kind, "agents": [i + 1, j + 1]})
-    return out
+    changed = after.copy() if before is None else after ^ before
+    pairs = edge_list(changed)  # few per tick: the N x N work is one xor and one scan
+    added = [(i, j) for i, j in pairs if after[i, j]]
+    removed = [(i, j) for i, j in pairs if not after[i, j]]
+    return [{"t": t, "kind": "edge-added", "agents": [i + 1, j + 1]} for i, j in added] + [
+        {"t": t, "kind": "edge-removed", "agents": [i + 1, j + 1]} for i, j in removed
+    ]
 
 
 def mutual(listed: BoolArray) -> BoolArray:

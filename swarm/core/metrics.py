@@ -6,15 +6,27 @@ Pure functions of arrays; ``summarise`` collects them for a recorded run.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from swarm.core.errors import pairwise_coordination_errors
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray
 from swarm.core.laws import LawConfig
+
+IntArray = NDArray[np.int64]
+
+
+#: Pairs (samples x N x N) whose differences one call holds at once; longer series go in chunks.
+PAIR_BUDGET = 4_000_000
+
+
+def _by_chunks(fn: Callable[[slice], FloatArray], samples: int, n: int) -> FloatArray:
+    step = max(1, PAIR_BUDGET // max(1, n * n))
+    return np.concatenate([fn(slice(k, min(samples, k + step))) for k in range(0, samples, step)])
 
 
 def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
@@ -22,6 +34,8 @@ def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
 
     p, l: (..., N, 2) actual positions and desired shape offsets.
     """
+    if p.ndim == 3 and p.shape[0] > 1 and p.shape[0] * p.shape[1] ** 2 > PAIR_BUDGET:
+        return _by_chunks(lambda c: formation_index(p[c], l[c]), p.shape[0], p.shape[1])
     dp = np.linalg.norm(p[..., :, None, :] - p[..., None, :, :], axis=-1)
     dl = np.linalg.norm(l[..., :, None, :] - l[..., None, :, :], axis=-1)
     return np.sum((dp - dl) ** 2, axis=(-1, -2))
@@ -47,6 +61,25 @@ def lyapunov(law: LawConfig, e: FloatArray, theta_e: FloatArray, c_e: FloatArray
     return 0.5 * np.sum(np.log1p(quad_e) + coupling + th2, axis=-1)
 
 
+def lyapunov_on_edges(
+    law: LawConfig, e: FloatArray, theta_e: FloatArray, c_e: FloatArray, i: IntArray, j: IntArray, c_pair: FloatArray
+) -> float:
+    """`lyapunov` at one sample from the graph's ordered pairs (i, j) only (c_pair (E, 2) their
+    C_ij^sigma): the same V without the N x N arrays, for a thousand robots."""
+    sigma = e[i] - e[j]
+    quad_pair = np.sum(c_pair * sigma * sigma, axis=-1)  # (E,)
+    quad_e = np.sum(c_e * e * e, axis=-1)
+    th2 = theta_e**2
+    n = e.shape[0]
+    if not law.saturated:
+        return float(0.5 * np.sum(th2 + quad_e + 0.5 * np.bincount(i, quad_pair, minlength=n)))
+    if law.normaliser == "thesis":
+        coupling = 0.5 * np.log1p(np.bincount(i, quad_pair, minlength=n))
+    else:
+        coupling = 0.5 * np.bincount(i, np.log1p(quad_pair), minlength=n)
+    return float(0.5 * np.sum(np.log1p(quad_e) + coupling + th2))
+
+
 def pairwise_coordination_errors_batched(e: FloatArray) -> FloatArray:
     """sigma_ij for every pair at every sample: (..., N, 2) -> (..., N, N, 2)."""
     if e.ndim == 2:
@@ -61,6 +94,8 @@ def tracking_norms(e: FloatArray) -> FloatArray:
 
 def max_coordination_error(e: FloatArray) -> FloatArray:
     """max over all pairs of ||sigma_ij|| (whether or not they are neighbours), (...,)."""
+    if e.ndim == 3 and e.shape[0] > 1 and e.shape[0] * e.shape[1] ** 2 > PAIR_BUDGET:
+        return _by_chunks(lambda c: max_coordination_error(e[c]), e.shape[0], e.shape[1])
     return np.max(np.linalg.norm(pairwise_coordination_errors_batched(e), axis=-1), axis=(-1, -2))
 
 

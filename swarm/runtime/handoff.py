@@ -14,15 +14,29 @@ T = TypeVar("T")
 
 
 class Handoff(Generic[T]):
-    def __init__(self, soon: Callable[..., None], consume: Callable[[T], None], capacity: int = 65536) -> None:
+    """Items from any thread to a consumer on the loop: at most one drain scheduled at a time.
+
+    At most `capacity` items wait (an item pushed beyond that pushes the oldest out: counted in
+    `overflow`, memory stays bounded under a flood); one drain takes at most `budget` items and
+    schedules the next, so other callbacks (a clock task, a timer) run between bursts.
+    """
+
+    def __init__(
+        self, soon: Callable[..., None], consume: Callable[[T], None], capacity: int = 65536, budget: int = 0
+    ) -> None:
         self._soon = soon
         self._consume = consume
         self._items: deque[T] = deque(maxlen=capacity)
         self._scheduled = False
+        self._budget = budget
+        self.overflow = 0
 
     def push(self, item: T) -> None:
         """From any thread."""
-        self._items.append(item)
+        items = self._items
+        if len(items) == items.maxlen:
+            self.overflow += 1
+        items.append(item)
         if not self._scheduled:
             self._scheduled = True
             self._soon(self._drain)
@@ -31,8 +45,12 @@ class Handoff(Generic[T]):
         # Cleared before draining: an item pushed meanwhile schedules the next drain itself.
         self._scheduled = False
         items = self._items
-        while items:
+        n = len(items) if self._budget <= 0 else min(len(items), self._budget)
+        for _ in range(n):
             self._consume(items.popleft())
+        if items and not self._scheduled:
+            self._scheduled = True
+            self._soon(self._drain)
 
 
 class Stamped:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.scenario import Scenario
+from swarm.scenario.model import RangeGraph
 
 RESTART_POLICIES = ("on-failure", "never")
 MAX_RESTARTS = 5
@@ -41,9 +42,31 @@ class Plan:
         """(module, name, robot ids) of each robots' process, in start order."""
         ids = self.robot_ids
         if self.hosts > 0:  # several robots per process: `swarm host --agents a,b,...`
-            chunks = [c for c in (ids[k :: self.hosts] for k in range(self.hosts)) if c]
+            chunks = [c for c in host_groups(self.scenario, ids, self.hosts) if c]
             return [("agents.host", f"host-{k + 1}", chunk) for k, chunk in enumerate(chunks)]
         return [("agents.robot", f"agent-{i}", [i]) for i in ids]
+
+
+def host_groups(scenario: Scenario, ids: list[int], hosts: int) -> list[list[int]]:
+    """Robots per host. A range graph: neighbours in space share a host (recursive bisection of
+    the start positions along the wider axis), so a host hears the states of its own region and
+    a border, not of the whole formation (with cells, it subscribes only there). A fixed graph:
+    robot ids dealt round-robin."""
+    if not isinstance(scenario.graph, RangeGraph):
+        return [ids[k::hosts] for k in range(hosts)]
+    xy = {i: scenario.robots[i - 1].initial[:2] for i in ids}
+    return sorted((sorted(g) for g in _bisect(sorted(ids), xy, hosts)), key=lambda g: g[0])
+
+
+def _bisect(ids: list[int], xy: dict[int, tuple[float, float]], k: int) -> list[list[int]]:
+    if k <= 1 or len(ids) <= 1:
+        return [ids] + [[] for _ in range(k - 1)]
+    spread = [max(xy[i][a] for i in ids) - min(xy[i][a] for i in ids) for a in (0, 1)]
+    axis = 0 if spread[0] >= spread[1] else 1
+    order = sorted(ids, key=lambda i: (xy[i][axis], xy[i][1 - axis], i))
+    k1 = k // 2
+    cut = round(len(order) * k1 / k)
+    return _bisect(order[:cut], xy, k1) + _bisect(order[cut:], xy, k - k1)
 
 
 def commands(plan: Plan, endpoint: str, launcher: str) -> dict[str, list[str]]:

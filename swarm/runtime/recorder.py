@@ -16,10 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from swarm.core.gains import formation_gains_on
 from swarm.core.geometry import wrap_angle
 from swarm.core.graph import BoolArray, connected_components, edge_events, edge_list, mutual
-from swarm.core.metrics import formation_index, lyapunov
+from swarm.core.metrics import formation_index, lyapunov_on_edges
 from swarm.core.run import Run, forward_fill
 from swarm.core.schedule import steps_in
 from swarm.io.results import atomic_write, summarise, write_results
@@ -150,15 +149,14 @@ class Recorder:
         idx = np.flatnonzero(have)
         l = self.scenario.reference.shape.evaluate(np.array([k * self.period_s])).l[0]
         adj = self.mutual(k)
-        sub = np.ix_(idx, idx)
+        sub = adj[np.ix_(idx, idx)]
         i_val = float(formation_index(self.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
-        pairs = formation_gains_on(self._gains, adj).c_sigma
-        v_val = (
-            float(lyapunov(self.scenario.law, self.e[k, idx], self.theta_e[k, idx], self._gains.c_e[idx], pairs[sub]))
-            if idx.size
-            else 0.0
-        )
-        comps = len(connected_components(adj[sub])) if idx.size else 0
+        a, b = np.nonzero(sub)  # ordered pairs of the robots with data, as local indices
+        law, g = self.scenario.law, self._gains
+        c_pair = g.pair_sigma[idx[a], idx[b]]
+        e, th = self.e[k, idx], self.theta_e[k, idx]
+        v_val = lyapunov_on_edges(law, e, th, g.c_e[idx], a, b, c_pair) if idx.size else 0.0
+        comps = len(connected_components(sub)) if idx.size else 0
         return {
             "t": k * self.period_s,
             "tick": k,
@@ -185,9 +183,13 @@ class Recorder:
 
     def asymmetric_samples(self) -> int:
         """Ticks x pairs where one end listed the other and not the reverse (only ticks with both inputs)."""
-        both = self.has_input[:, :, None] & self.has_input[:, None, :]
-        one_sided = self.listed & ~mutual(self.listed) & both
-        return int(one_sided.sum())
+        total = 0
+        for k in _chunks(self.listed.shape[0], self.listed.shape[1]):  # (ticks, N, N) temporaries stay small
+            has = self.has_input[k]
+            both = has[:, :, None] & has[:, None, :]
+            listed = self.listed[k]
+            total += int((listed & ~mutual(listed) & both).sum())
+        return total
 
     @property
     def ticks_recorded(self) -> int:
@@ -255,8 +257,11 @@ class Recorder:
         th_e = forward_fill(self.theta_e[: last + 1])
         v = forward_fill(self.v[: last + 1])
         w = forward_fill(self.omega[: last + 1])
-        adj = mutual(self.listed[: last + 1])
+        adj = np.empty((last + 1, *self.listed.shape[1:]), dtype=bool)
+        for k in _chunks(last + 1, self.listed.shape[1]):
+            adj[k] = mutual(self.listed[k])
         t = np.asarray(np.arange(last + 1) * self.period_s, dtype=np.float64)
+        v_app, w_app = self.scenario.limits.actuator_limits().apply(v, w)  # agents publish what the law commanded
         p_d = q[..., :2] + e
         theta_d = wrap_angle(q[..., 2] + th_e)
         run = Run(
@@ -268,8 +273,8 @@ class Recorder:
             theta_e=th_e,
             v=v,
             omega=w,
-            v_applied=v,
-            omega_applied=w,
+            v_applied=v_app,
+            omega_applied=w_app,
             adjacency=adj,
             events=list(self.events),
         )
@@ -303,3 +308,9 @@ class Recorder:
         except OSError as exc:
             raise NotWritten(exc, summary) from exc
         return summary
+
+
+def _chunks(ticks: int, n: int, budget: int = 4_000_000) -> list[slice]:
+    """Slices of ticks holding at most `budget` pairs (ticks x N x N) each."""
+    step = max(1, budget // max(1, n * n))
+    return [slice(k, min(ticks, k + step)) for k in range(0, ticks, step)]

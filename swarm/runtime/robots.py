@@ -37,6 +37,9 @@ log = logging.getLogger("swarm.agent")
 #: (LOG_S of wall time since the last, the end of a granted window, the end of the run).
 LOG_TICKS = 64
 LOG_S = 0.02
+#: Realtime: the states go to the supervisor in a StateLog this often (a few per log, not one
+#: message per state: the supervisor of a thousand robots takes in hundreds of logs a second).
+LOG_REALTIME_S = 0.25
 
 
 class Robots:
@@ -87,6 +90,7 @@ class Robots:
         self._log_pubs: list[Any] = []
         self._logs: list[list[bytes]] = [[] for _ in ids]
         self._logged_at = 0.0
+        self._log_every_s = LOG_S
         self._now: Callable[[], float] = lambda: 0.0
         self.retune(view)
 
@@ -133,8 +137,8 @@ class Robots:
             self._cells = CellListener(lambda c: subscribe(self.keys.cell_states(c)))
             self._cells.follow(self._own_cells(self.plants.pose))
             self._pubs = [self._cell_publisher(i) for i in self.ids]
-        if lockstep:
-            self._log_pubs = [self.bus.publisher(self.keys.log(i)) for i in self.ids]
+        self._log_pubs = [self.bus.publisher(self.keys.log(i)) for i in self.ids]
+        self._log_every_s = LOG_S if lockstep else LOG_REALTIME_S
         self._now = now
         for i in self.ids:
             self._handles.append(self.bus.queryable(self.keys.agent_perturb(i), _forward(soon, on_perturb, i)))
@@ -164,6 +168,7 @@ class Robots:
         return [cell_of((float(x), float(y)), self.view.cell_m) for x, y in q[:, :2]]
 
     def close(self) -> None:
+        self.flush_log()
         for h in [*self._handles, *self._pubs, *self._log_pubs, *self._flat.values()]:
             h.close()
         if self._cells is not None:
@@ -255,12 +260,12 @@ class Robots:
         self.flush_log()
 
     def flush_log(self, due_only: bool = False) -> None:
-        """Lockstep: send each robot's states since its last log to the supervisor (due_only: only
-        if LOG_TICKS states are waiting or LOG_S has passed)."""
+        """Send each robot's states since its last log to the supervisor (due_only: only if LOG_TICKS
+        states are waiting or LOG_S (lockstep) / LOG_REALTIME_S (realtime) has passed)."""
         if not self._log_pubs or not self._logs[0]:
             return
         now = self._now()
-        if due_only and len(self._logs[0]) < LOG_TICKS and now - self._logged_at < LOG_S:
+        if due_only and len(self._logs[0]) < LOG_TICKS and now - self._logged_at < self._log_every_s:
             return
         self._logged_at = now
         for b, i in enumerate(self.ids):
@@ -360,6 +365,7 @@ class Robots:
         nbrs, nbr_ids = slots(chosen, heard)
         self._act(k, obs, nbrs, nbr_ids, self.view.period_s, halted)
         self._publish(k, t, obs)
+        self.flush_log(due_only=True)
         # The plant was commanded inside _act; the published state is the one at t_k with u_k.
 
 

@@ -25,6 +25,7 @@ import msgspec
 
 from swarm.runtime.bus import Bus, Publisher, Query, Sample
 from swarm.runtime.clock import MissionClock
+from swarm.runtime.handoff import Handoff
 from swarm.runtime.intake import MAX_SEQ_STEP, WINDOW_S, OwnMessages, Refusals, StateIntake
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, Decoder, Dropped, Event, Perturb, PerturbAck, Reference, StateLog
@@ -41,6 +42,10 @@ CLOCK_HZ = 20.0
 METRICS_HZ = 5.0
 
 _PERTURB, _ACK, _LOG = Decoder(Perturb), Decoder(PerturbAck), Decoder(StateLog)
+#: Logs waiting to be taken in at most (beyond: the oldest are dropped, counted as "backlog"), and
+#: how many one turn of the event loop takes in.
+LOG_BACKLOG = 16384
+DRAIN_BUDGET = 64
 #: Lockstep: most states one StateLog may carry (an agent logs every LOG_TICKS ticks or sooner).
 MAX_LOG_STATES = 4096
 
@@ -120,6 +125,7 @@ class SupervisorBus:
         self.closed = False
         self._tasks: set[asyncio.Future[None]] = set()
         self._pub: dict[str, Publisher] = {}
+        self.states_in: Handoff[Sample] | None = None
 
     def interrupt(self) -> None:
         """Ctrl-C / SIGTERM: stop now; the recording is still written."""
@@ -136,7 +142,8 @@ class SupervisorBus:
         )
 
     def mission_time(self) -> float:
-        """Lockstep: the time of the tick in progress (the first not complete); realtime: the mission clock (0 before the run)."""
+        """Lockstep: the time of the tick in progress (the first not complete); realtime: the mission
+        clock (0 before the run)."""
         if self.mode == "lockstep":
             return max(min(self.done_k + 1, self.mission.lockstep_ticks[-1]), 0) * self.period_s
         return self.clock.now() if self.clock.ready else 0.0
@@ -295,10 +302,10 @@ class SupervisorBus:
             self._pub[key] = pub = bus.publisher(key)
             stack.enter_context(pub)
         stack.enter_context(bus.token(k.supervisor_alive))
-        if self.mode == "lockstep":  # the agents' logs: a few messages per window, not one per state
-            stack.enter_context(bus.subscribe(k.all_logs, on_loop(loop, self._on_log)))
-        else:
-            stack.enter_context(bus.subscribe(k.all_states, on_loop(loop, self._on_state)))
+        # The agents' logs (a few states each, not one message per state): one loop wake-up per burst,
+        # taken in slices so the clock and the metrics keep their turn.
+        self.states_in = Handoff(lambda fn: on_loop(loop, fn)(), self._on_log, LOG_BACKLOG, DRAIN_BUDGET)
+        stack.enter_context(bus.subscribe(k.all_logs, self.states_in.push))
         stack.enter_context(bus.watch_alive(k.all_alive, on_loop(loop, self._on_alive)))
         for key in (k.tick, k.clock, k.control):  # its own, and anyone else's: refused
             stack.enter_context(bus.subscribe(key, on_loop(loop, self._on_command)))

@@ -70,6 +70,8 @@ class SupervisorDisk(SupervisorBus):
 
     def _flush(self, force: bool = False) -> None:
         """Held refusals out as events, the counters and the buffer to disk (every flush_s)."""
+        if self.states_in is not None and self.states_in.overflow:
+            self.dropped["backlog"] = self.states_in.overflow  # states the supervisor could not keep up with
         for detail in self.refusals.due(self.mono(), force):
             self._event("refused", [], **detail)
         if self.stream is not None:

@@ -1,3 +1,4 @@
+import pytest
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
@@ -40,3 +41,41 @@ def test_range_graph_is_symmetric_with_hysteresis(p0: np.ndarray, step: np.ndarr
     assert np.all(a1[(d1 < 1.5) & ~np.eye(6, dtype=bool)])  # every close pair is an edge
     assert not np.any(a1[d1 > 1.7])  # beyond the band every edge is gone
     assert not np.any(a1 & ~a0 & (d1 >= 1.5))  # a new edge needs d < R
+
+
+def test_the_large_graph_paths_give_what_the_small_ones_do() -> None:
+    """connected_components (scipy above 64 robots), edge_events and lyapunov_on_edges (the live
+    metrics of a thousand robots) against their dense definitions."""
+    from swarm.core.graph import connected_components, edge_events
+    from swarm.core.laws import LawConfig
+    from swarm.core.metrics import lyapunov, lyapunov_on_edges
+
+    rng = np.random.default_rng(7)
+    n = 120
+    a = rng.random((n, n)) < 0.02
+    a = a | a.T
+    np.fill_diagonal(a, False)
+    b = a.copy()
+    b[3, 5] = b[5, 3] = not a[3, 5]
+    comps = connected_components(a)
+    assert sorted(k for c in comps for k in c) == list(range(n))
+    for c in comps:  # each is closed under the edges and connected: a BFS from its first robot finds it
+        seen, stack = {c[0]}, [c[0]]
+        while stack:
+            k = stack.pop()
+            for j in np.flatnonzero(a[k]).tolist():
+                assert j in c
+                if j not in seen:
+                    seen.add(j)
+                    stack.append(j)
+        assert seen == set(c) and c == sorted(c)
+    assert [c[0] for c in comps] == sorted(c[0] for c in comps)
+    kind = "edge-added" if b[3, 5] else "edge-removed"
+    assert edge_events(1.0, a, b) == [{"t": 1.0, "kind": kind, "agents": [4, 6]}]
+    e, th = rng.normal(size=(n, 2)), rng.normal(size=n)
+    c_e, pair = rng.random((n, 2)), rng.random((n, n, 2))
+    pair = (pair + pair.transpose(1, 0, 2)) / 2
+    i, j = np.nonzero(a)
+    law = LawConfig()
+    dense = float(lyapunov(law, e, th, c_e, pair * a[..., None]))
+    assert lyapunov_on_edges(law, e, th, c_e, i, j, pair[i, j]) == pytest.approx(dense, rel=1e-12)
