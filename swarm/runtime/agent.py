@@ -14,6 +14,7 @@ of one host hear each other through the bus like any other.
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 from dataclasses import dataclass
 
@@ -87,6 +88,7 @@ class AgentNode:
         self.robots: Robots | None = None
         self.peers = PeerTable()
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._waiter: asyncio.Future[bool] | None = None
 
     # ---- inbound: callbacks may run on Zenoh's threads; everything is handed to the loop ----
 
@@ -294,17 +296,22 @@ class AgentNode:
 
     async def _await_peers(self, tick: Tick) -> None:
         """Wait for the tick-k states still missing; a peer silent past the timeout (live token, no
-        state: hung) is not waited for on this tick, as the supervisor stops waiting for it too."""
+        state: hung) is not waited for on this tick, as the supervisor stops waiting for it too.
+        One future per wait (no tasks): this is on every lockstep tick's critical path."""
         assert self.robots is not None and self.view is not None
         timeout = max(PEER_TIMEOUT_S, PEER_TIMEOUT_PERIODS * self.view.period_s, 10 * self._slowest_wait)
-        done = asyncio.Event()
-        self.robots.arrived = done.set
+        loop = asyncio.get_running_loop()
+        waiter: asyncio.Future[bool] = loop.create_future()
+        self._waiter = waiter
+        self.robots.arrived = functools.partial(_resolve, waiter, True)
+        timer = loop.call_later(timeout, _resolve, waiter, False)
         started = self.local.now()
-        waits = {asyncio.ensure_future(done.wait()), asyncio.ensure_future(self.stop.wait())}
-        _, pending = await asyncio.wait(waits, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
-        for w in pending:
-            w.cancel()
-        if done.is_set():
+        try:
+            arrived = await waiter
+        finally:
+            timer.cancel()
+            self._waiter = None
+        if arrived:
             self._slowest_wait = max(self._slowest_wait, self.local.now() - started)
         elif not self.stop.is_set():
             silent = sorted(self.robots.missing_at(tick))
@@ -317,6 +324,12 @@ class AgentNode:
             )
             for _ in silent:
                 self.inbound.drop("peer_timeout")
+
+    async def _wake_on_stop(self) -> None:
+        """A stop ends a wait for peers at once."""
+        await self.stop.wait()
+        if self._waiter is not None:
+            _resolve(self._waiter, False)
 
     def _realtime_tick(self, k: int, t: float) -> None:
         if self.pending_reference is not None:
@@ -369,12 +382,14 @@ class AgentNode:
         robots = self.robots
         robots.declare(self._soon, self._on_state, self._on_perturb, self.local.now)
         robots.hello()
+        waker = asyncio.ensure_future(self._wake_on_stop())
         try:
             if self.view.mode == "lockstep":
                 await run_lockstep(self.ticks, self._lockstep_window, self.stop)
             else:
                 await self._run_realtime()
         finally:
+            waker.cancel()
             self.done = True
             robots.close()
 
@@ -397,6 +412,11 @@ async def run_agents(
         if stop is not None:
             watcher.cancel()
     return node
+
+
+def _resolve(waiter: asyncio.Future[bool], value: bool) -> None:
+    if not waiter.done():
+        waiter.set_result(value)
 
 
 async def _relay(src: asyncio.Event, dst: asyncio.Event) -> None:

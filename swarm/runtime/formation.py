@@ -27,17 +27,27 @@ class FormationView:
         self.cell_m = self.range.cell_m if self.range is not None else None
         self.max_degree = self.range.max_degree if self.range is not None else None
         self.limits = self.scenario.limits.actuator_limits()
+        self._potential: dict[int, frozenset[int]] = {}
 
     @property
     def size(self) -> int:
         return self.scenario.size
 
-    def potential(self, agent: int) -> set[int]:
-        """Robots (ids) that robot `agent` may ever couple with."""
+    def potential(self, agent: int) -> frozenset[int]:
+        """Robots (ids) that robot `agent` may ever couple with (computed once per robot)."""
+        got = self._potential.get(agent)
+        if got is None:
+            adj = self.gains.adjacency
+            if adj is None:
+                got = frozenset(range(1, self.size + 1)) - {agent}
+            else:
+                got = frozenset(int(j) + 1 for j in np.flatnonzero(adj[agent - 1]))
+            self._potential[agent] = got
+        return got
+
+    def may_couple(self, i: int, j: int) -> bool:
         adj = self.gains.adjacency
-        if adj is None:
-            return set(range(1, self.size + 1)) - {agent}
-        return {int(j) + 1 for j in np.flatnonzero(adj[agent - 1])}
+        return i != j and (adj is None or bool(adj[i - 1, j - 1]))
 
     def stability_refusal(self, ids: list[int], allow: tuple[str, ...]) -> str | None:
         """Why these robots must not run at this period (their own Gershgorin bounds), or None."""

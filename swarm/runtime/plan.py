@@ -58,7 +58,7 @@ def host_groups(scenario: Scenario, ids: list[int], hosts: int) -> list[list[int
     return sorted((sorted(g) for g in _bisect(sorted(ids), xy, hosts)), key=lambda g: g[0])
 
 
-def _bisect(ids: list[int], xy: dict[int, tuple[float, float]], k: int) -> list[list[int]]:
+def _bisect(ids: list[int], xy: dict[int, tuple[float, ...]], k: int) -> list[list[int]]:
     if k <= 1 or len(ids) <= 1:
         return [ids] + [[] for _ in range(k - 1)]
     spread = [max(xy[i][a] for i in ids) - min(xy[i][a] for i in ids) for a in (0, 1)]

@@ -18,12 +18,13 @@ from swarm.runtime.peers import PeerTable
 def lockstep_required(
     i: int, k: int, xy: tuple[float, float], jumps: dict[int, float], view: FormationView, peers: PeerTable
 ) -> set[int]:
-    need = view.potential(i) & peers.alive
     rg = view.range
     if rg is None or rg.cell_m is None:
-        return need
-    if k > 2:
-        need &= peers.peers.keys()
+        return set(view.potential(i) & peers.alive)
+    if k > 2:  # only robots heard in our cells lately (a few), not the whole formation
+        need = {j for j in peers.peers if j in peers.alive and view.may_couple(i, j)}
+    else:
+        need = set(view.potential(i) & peers.alive)
     mine = cells_around(cell_of(xy, rg.cell_m))
     out = set()
     for j in need:
