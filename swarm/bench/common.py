@@ -212,9 +212,9 @@ def write(result: dict[str, Any], path: str | None) -> None:
 
 #: Seconds of raw baseline per figure measured inside a runtime benchmark (its --baseline-s).
 BASELINE_S = 3.0
-#: One-way hops on a lockstep tick's critical path: the supervisor's Tick out, the agents' states back
-#: (the agents' states to each other cross in parallel with the second). Its floor: raw RTT.
-LOCKSTEP_HOPS = 2
+#: One-way hops on a lockstep tick's critical path: a robot's state to its neighbours (the supervisor
+#: grants windows of ticks ahead and records the states off the path). Its floor: raw one-way.
+LOCKSTEP_HOPS = 1
 
 
 def add_baseline_flag(p: argparse.ArgumentParser, default: float = BASELINE_S) -> None:
@@ -252,7 +252,7 @@ def baseline_steps(n: int, rate: float, seconds: float = BASELINE_S) -> dict[str
 
 
 def lockstep_floor_ms(pingpong: dict[str, Any] | None) -> float | None:
-    """The raw floor of one lockstep tick: one-way p50 × LOCKSTEP_HOPS (= the raw round trip)."""
+    """The raw floor of one lockstep tick: one-way p50 × LOCKSTEP_HOPS."""
     one_way = (pingpong or {}).get("p50_ms")
     return one_way * LOCKSTEP_HOPS if one_way else None
 

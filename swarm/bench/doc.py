@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from swarm.bench.targets import rows
 from swarm.io.markdown import table
 
 COMMANDS = {
@@ -20,24 +21,32 @@ COMMANDS = {
         "--json docs/results/bench-scale.json"
     ),
     "scale-cells": (
-        "swarm bench scale --scenario demo-lattice --n 50 100 150 200 --rates 20 --per-host 25 --cell 1.0 "
+        "swarm bench scale --scenario demo-lattice --n 250 500 1000 --rates 20 --per-host 125 --cell 1.0 "
         "--duration 15 --json docs/results/bench-scale-cells.json"
     ),
     "scale-flat-lattice": (
         "swarm bench scale --scenario demo-lattice --n 25 50 100 --rates 20 --per-host 25 --duration 15 "
         "--json docs/results/bench-scale-flat-lattice.json"
     ),
+    "scale-cells-50": (
+        "swarm bench scale --scenario demo-lattice --n 100 200 --rates 50 --per-host 25 --cell 1.0 "
+        "--duration 15 --json docs/results/bench-scale-cells-50.json"
+    ),
     "scale-lockstep": (
         "swarm bench scale --scenario demo-lattice --mode lockstep --n 250 500 1000 --rates 20 --per-host 125 "
         "--cell 1.0 --duration 2 --json docs/results/bench-scale-lockstep.json"
     ),
-    "lockstep": "swarm bench lockstep --json docs/results/bench-lockstep.json",
+    "lockstep": "swarm bench lockstep --whole --json docs/results/bench-lockstep.json",
+    "host": "swarm bench host --batch 1 10 100 300 --json docs/results/bench-host.json",
     "fidelity": "swarm bench fidelity --json docs/results/bench-fidelity.json",
     "fastrt": "swarm bench fastrt --json docs/results/bench-fastrt.json",
     "dashboard": "swarm bench dashboard -n 12 --duration 30 --json docs/results/bench-dashboard.json",
     "tick": "swarm bench tick -n 100 --batch 1 100 --json docs/results/bench-tick.json",
 }
 
+
+#: What the profiles showed limits each target here (prose; the figures come from the JSON).
+TARGET_LIMITS: dict[str, str] = {}
 
 LIMITS = """## What limits scale here
 
@@ -140,11 +149,20 @@ def baseline_section(d: dict[str, Any]) -> str:
     body += (
         "\n\nEvery runtime benchmark below measures the relevant part of this in its own invocation, a few seconds "
         "just before its runs (`--baseline-s S`, 0 to skip): ping-pong for latency and lockstep (a lockstep tick "
-        "has 2 one-way hops on its critical path, the Tick out and the states back: its raw floor is one round "
-        "trip), steps at the same N and rate for scale and fast real time. The tick, fidelity and dashboard "
-        "figures have no raw analogue and carry no ratio."
+        "has one one-way hop on its critical path, a robot's state to its neighbours: the supervisor grants "
+        "windows of ticks and records off the path), steps at the same N and rate for scale and fast real "
+        "time. The tick, fidelity and dashboard figures have no raw analogue and carry no ratio."
     )
     return section("Raw Zenoh baseline", "baseline", body)
+
+
+def targets_section(load: Any) -> str:
+    cols = ["target", "bench", "measured", "raw (same run)", "ratio", "verdict", "what limits it"]
+    return (
+        "## Targets\n\nEach performance target with the section (and command) that measures it, its figure, the "
+        "raw Zenoh baseline measured in the same invocation, the ratio, and what the profiles show limits it on "
+        "this machine.\n\n" + table(rows(load, TARGET_LIMITS), cols) + "\n"
+    )
 
 
 def render(results: Path) -> str:
@@ -161,6 +179,7 @@ def render(results: Path) -> str:
         "Each benchmark runs alone with its one command (`swarm bench NAME ...`, or `python -m swarm.bench.NAME "
         "...`) and prints its figures as JSON, then one line per ratio to the raw baseline it measured.\n"
     )
+    out.append(targets_section(load))
     missing = []
     if d := load("baseline"):
         out.append(baseline_section(d))
@@ -296,6 +315,23 @@ def render(results: Path) -> str:
         out.append(section("Where a tick's time goes", "tick", body))
     else:
         missing.append("tick")
+    if d := load("host"):
+        body = (
+            "One `swarm host` node's realtime tick for B robots over the in-memory bus (`swarm/bench/host.py`): "
+            "the node's Python per robot (reference, own errors, what it heard, neighbour choice, law, plant, "
+            "one encoded state per robot), no Zenoh. No raw analogue.\n\n"
+            + table(d["hosts"], ["robots", "ms_per_tick", "us_per_robot_per_tick"])
+        )
+        out.append(section("A host's tick per robot", "host", body))
+    else:
+        missing.append("host")
+    if d := load("scale-cells-50"):
+        cols = ["agents", "processes", "rate_hz", "achieved_rate_hz", "deadline_miss_pct", "nbr_age_p99_ms"]
+        cols += ["cpu_per_agent", "ratio_steps"]
+        body = "The lattice demo at 50 Hz in hosts of 25 robots with cells of 1 m.\n\n" + table(d["points"], cols)
+        out.append(section("Agents per process at 50 Hz", "scale-cells-50", body + ratios(d)))
+    else:
+        missing.append("scale-cells-50")
     if d := load("dashboard"):
         body = table([d], ["robots", "rate_hz", "duration_s", "dashboard_cpu_fraction_of_one_core", "lag_p50_ms"])
         out.append(section("Dashboard", "dashboard", body))

@@ -28,6 +28,7 @@ from swarm.bench.common import (
     runtime_steps_per_s,
     write,
 )
+from swarm.sim.validation import run_against_simulation
 
 AGENTS = 3  # thesis-4.3.1's robots
 
@@ -36,6 +37,7 @@ def point(rate: float, duration: float, base: dict[str, Any] | None) -> dict[str
     args = ["thesis-4.3.1", "--mode", "realtime", "--dt", str(1.0 / rate), "--duration", str(duration)]
     with tempfile.TemporaryDirectory() as tmp:
         r = launch_and_measure(args, Path(tmp) / "run")
+        fid = run_against_simulation(Path(tmp) / "run", "continuous") if r["returncode"] == 0 else {}
     stats = loop_stats(r["summary"])
     final = r["summary"].get("metrics", {}).get("final_e_norm_m") or [float("nan")]
     ok = r["returncode"] == 0
@@ -46,19 +48,24 @@ def point(rate: float, duration: float, base: dict[str, Any] | None) -> dict[str
         "higher",
         note=misses_note(stats["deadline_miss_pct"] if ok else None, base),
     )
-    return {
-        "rate_hz": rate,
-        "ok": ok,
-        "deadline_miss_pct": stats["deadline_miss_pct"],
-        "achieved_rate_hz": stats["achieved_rate_hz"],
-        "cpu_per_agent": round(r["cpu_fraction_per_process"], 3),
-        "final_max_e_m": max(final),
-        "steps_per_s": cmp["runtime"],
-        "baseline_steps_per_s": cmp["baseline"],
-        "baseline_miss_pct": (base or {}).get("deadline_miss_pct"),
-        "ratio_steps": cmp["ratio"],
-        "vs_baseline": cmp,
-    } | ({} if ok else {"output_tail": r["output_tail"][-600:]})
+    return (
+        {
+            "rate_hz": rate,
+            "ok": ok,
+            "deadline_miss_pct": stats["deadline_miss_pct"],
+            "achieved_rate_hz": stats["achieved_rate_hz"],
+            "cpu_per_agent": round(r["cpu_fraction_per_process"], 3),
+            "final_max_e_m": max(final),
+            "rms_m": fid.get("rms_m"),  # distance to the continuous simulation on the same grid
+            "max_m": fid.get("max_m"),
+            "steps_per_s": cmp["runtime"],
+            "baseline_steps_per_s": cmp["baseline"],
+            "baseline_miss_pct": (base or {}).get("deadline_miss_pct"),
+            "ratio_steps": cmp["ratio"],
+            "vs_baseline": cmp,
+        }
+        | ({} if ok else {"output_tail": r["output_tail"][-600:]})
+    )
 
 
 def main(argv: list[str]) -> int:

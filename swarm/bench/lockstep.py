@@ -1,6 +1,6 @@
 """Lockstep speed: thesis-6.4 over Zenoh (12 processes, and agents in hosts) vs the simulator.
 
-swarm bench lockstep [--duration 5] [--baseline-s 3] [--json FILE]
+swarm bench lockstep [--duration 5] [--whole] [--baseline-s 3] [--json FILE]
 (or python -m swarm.bench.lockstep ...)
 
 Simulated seconds per wall second and wall time per tick, measured in the same run. The
@@ -9,8 +9,9 @@ pass --duration 60 for the whole run. Start-up (process launch, joining) is excl
 is timed from the supervisor's "run-started" event to its "stopped" event, as they arrive here.
 
 Baseline, measured in the same invocation: the raw Zenoh ping-pong between two plain zenoh-python
-processes (swarm bench baseline pingpong); a networked lockstep tick has LOCKSTEP_HOPS = 2 one-way
-hops on its critical path (the Tick out, the states back), so its raw floor is one round trip.
+processes (swarm bench baseline pingpong); a networked lockstep tick has LOCKSTEP_HOPS = 1 one-way
+hop on its critical path (a robot's state to its neighbours: the supervisor grants windows of
+ticks and records off the path), so its raw floor is one one-way latency.
 Ratio = wall time per tick / that floor, lower is better.
 """
 
@@ -53,6 +54,24 @@ def distributed(duration: float, hosts: int) -> dict[str, Any]:
     }
 
 
+def whole_run(hosts: int) -> dict[str, Any]:
+    """The scenario's whole duration in one command (`swarm launch thesis-6.4 --mode lockstep
+    --hosts 1`), timed from the command's start to its exit (start-up and writing included)."""
+    from swarm.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = launch_and_measure(["thesis-6.4", "--mode", "lockstep", "--hosts", str(hosts)], Path(tmp) / "run")
+        wall = time.perf_counter() - t0
+    return {
+        "duration_s": load_scenario("thesis-6.4").duration_s,
+        "hosts": hosts,
+        "command_wall_s": round(wall, 2),
+        "run_s": round(r["run_s"], 2),
+        "ticks": r["summary"]["runtime"]["ticks_recorded"],
+    }
+
+
 def centralised(duration: float) -> dict[str, Any]:
     from swarm.scenario import load_scenario
     from swarm.sim import simulate
@@ -71,6 +90,7 @@ def centralised(duration: float) -> dict[str, Any]:
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="swarm bench lockstep")
     p.add_argument("--duration", type=float, default=5.0)
+    p.add_argument("--whole", action="store_true", help="also time the whole 60 s run in one host, end to end")
     add_baseline_flag(p)
     p.add_argument("--json")
     a = p.parse_args(argv)
@@ -87,6 +107,8 @@ def main(argv: list[str]) -> int:
         "hosts_2x6": distributed(a.duration, 2),
         "hosts_1x12": distributed(a.duration, 1),
     }
+    if a.whole:
+        result["whole_run_one_host"] = whole_run(1)
     result["baseline"] = {"pingpong": pingpong, "hops_per_tick": LOCKSTEP_HOPS, "floor_ms_per_tick": floor}
     result["ratios"] = []
     for name in ("one_process_per_agent", "hosts_2x6", "hosts_1x12"):
