@@ -131,7 +131,9 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
     if dash.lag_s:
         lag_ms = 1e3 * np.asarray(dash.lag_s)
         lag = f"; lag behind mission time p50 {np.median(lag_ms):.0f} ms, max {lag_ms.max():.0f} ms"
-    print(f"swarm dashboard: closed after {dash.states} states{lag}", flush=True)
+    skipped = dash.source.decimated
+    drawn = f" ({skipped} more not drawn: decimated)" if skipped else ""
+    print(f"swarm dashboard: closed after {dash.states} states{drawn}{lag}", flush=True)
     return 0
 
 

@@ -198,6 +198,10 @@ class FormationModel:
     def on_event(self, ev: Event) -> None:
         self._texts.append(event_text(ev))
 
+    def note(self, text: str, level: str = "INFO") -> None:
+        """A line of the dashboard's own in the recording's event log (e.g. that it decimates)."""
+        self._texts.append(TextRow(self._t_last, text, level))
+
     def on_alive(self, agent: int, alive: bool) -> None:
         if alive:
             self.alive.add(agent)

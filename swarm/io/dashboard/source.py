@@ -11,6 +11,8 @@ from __future__ import annotations
 import asyncio
 import collections
 import logging
+import math
+import time
 from typing import Any
 
 from swarm.io.dashboard.model import FormationModel
@@ -23,6 +25,9 @@ log = logging.getLogger("swarm.io.dashboard")
 
 WHO = "dashboard"
 STATE_CAPACITY = 1 << 16  # states a poll may find waiting (a lockstep run at full speed, a slow write)
+#: Realtime states drawn per second at most: past it each robot is drawn at most every
+#: robots / STATE_BUDGET_HZ seconds (a thousand robots at 20 Hz: every 0.2 s), said in the log.
+STATE_BUDGET_HZ = 5000.0
 
 
 class BusSource:
@@ -51,6 +56,9 @@ class BusSource:
         self._supervisor_seen = False  # set from the watcher: announce again
         self._inboxes: dict[str, Inbox] = {}
         self._handles: list[Handle] = []
+        self._taken_at: dict[str, float] = {}  # state key -> when its last state was drawn
+        self.decimated = 0  # states not drawn (the budget above)
+        self.now = time.monotonic
 
     # ---- lifetime ----
 
@@ -117,8 +125,11 @@ class BusSource:
         for s in self._inboxes["reference"].drain():
             self.on_reference(s.payload)
             n += 1
+        drained = self._inboxes["state"].drain()
+        for s in self._decimate(drained):
+            self._state(s)
+        n += len(drained)
         for kind, handle in (
-            ("state", self._state),
             ("metrics", self._metrics),
             ("event", self._event),
             ("control", self._control),
@@ -128,6 +139,30 @@ class BusSource:
                 handle(s)
             n += len(samples)
         return n
+
+    def _decimate(self, samples: list[Sample]) -> list[Sample]:
+        """Realtime, past STATE_BUDGET_HZ: each robot's newest state at most every robots / budget s."""
+        if not samples or self.model.mode == "lockstep":
+            return samples
+        now = self.now()
+        for s in samples:
+            self._taken_at.setdefault(s.key, -math.inf)
+        every = len(self._taken_at) / STATE_BUDGET_HZ
+        if every <= self.model.period_s:
+            return samples
+        newest: dict[str, Sample] = {s.key: s for s in samples}
+        keep = [s for key, s in newest.items() if now - self._taken_at[key] >= every]
+        for s in keep:
+            self._taken_at[s.key] = now
+        if not self.decimated and len(keep) < len(samples):
+            text = (
+                f"dashboard: {len(self._taken_at)} robots: each drawn at most every {every:.2g} s "
+                f"(decimating to {STATE_BUDGET_HZ:g} states/s)"
+            )
+            log.warning("%s", text)
+            self.model.note(text, "WARN")
+        self.decimated += len(samples) - len(keep)
+        return keep
 
     def _decode(self, cls: type, payload: bytes) -> Any:
         try:

@@ -318,3 +318,30 @@ def test_sink_indexes_ticks_in_lockstep_only(tmp_path: Path) -> None:
     for entity, timelines in calls:
         by_entity[entity].append(timelines)
     assert by_entity["plane/robots/1"] == [["mission_time"], ["mission_time", "tick"]]
+
+
+def test_past_its_budget_the_source_draws_each_robot_less_often_and_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Realtime, robots x rate above STATE_BUDGET_HZ: each robot's newest state at most every
+    robots / budget seconds; the skipped ones are counted and the recording's log says so."""
+    import swarm.io.dashboard.source as source
+
+    monkeypatch.setattr(source, "STATE_BUDGET_HZ", 10.0)  # 3 robots: each at most every 0.3 s
+    net = MemoryNetwork()
+    other = net.session()
+    model = FormationModel()
+    src = BusSource(net.session(), "f", model)
+    clock = [0.0]
+    src.now = lambda: clock[0]
+    src.open()
+    other.put(KEYS.reference, encode(reference("realtime")))
+    src.poll()
+    drawn = []
+    for k in range(30):  # 50 Hz for 0.6 s, polled every tick
+        for a in (1, 2, 3):
+            other.put(KEYS.state(a), encode(state(a, k)))
+        src.poll()
+        drawn.append(model.latest[1].tick)
+        clock[0] += 0.02
+    assert sorted(set(drawn)) == [0, 15]  # robot 1 drawn at t = 0 and 0.3 s only
+    assert src.decimated == 3 * 30 - 3 * 2
+    assert any("decimating" in row.text for row in model.take().texts)
