@@ -52,9 +52,7 @@ class Recorder:
         self.has_input = np.zeros((t, n), dtype=bool)
         self.last_seq = [0] * n  # Python ints: a sequence number never overflows an array
         self.seq_gaps = [0] * n
-        self.dropped: dict[int, dict[str, int]] = {}
-        self.loop: dict[int, tuple[float, int, float]] = {}
-        self.health: dict[int, dict[str, float]] = {}
+        self.last_of_run: dict[int, AgentState] = {}  # each agent's last state of the run received
         self.cells: dict[tuple[int, int], tuple[int, int]] = {}  # (tick, index) -> cell, partitioned keys
         self.last_tick = np.full(n, -1)
         self.last_input_tick = np.full(n, -1)
@@ -100,16 +98,7 @@ class Recorder:
         pose = self.last_pose.get(s.agent)
         if s.tick >= 0 and (pose is None or s.t >= pose[3]):
             self.last_pose[s.agent] = (s.x, s.y, s.theta, s.t)
-        self.dropped[s.agent] = dict(s.dropped)
-        self.loop[s.agent] = (s.loop_period_s, s.deadline_misses, s.nbr_age_max_s)
-        self.health[s.agent] = {
-            "rx_latency_p50_s": s.rx_latency_p50_s,
-            "rx_latency_p99_s": s.rx_latency_p99_s,
-            "rx_rate_hz": s.rx_rate_hz,
-            "nbr_age_p99_s": s.nbr_age_p99_s,
-            "degree_exceeded": s.degree_exceeded,
-            "ticks": s.tick + 1,
-        }
+        self.last_of_run[s.agent] = s  # its counters and loop health: read at the summary, not per state
         if 0 <= s.tick < self.steps:
             if s.cell is not None:
                 self.cells[(s.tick, i)] = (s.cell[0], s.cell[1])
@@ -215,12 +204,9 @@ class Recorder:
             "samples_missing": int((~self.present()).sum()),
             "sequence_gaps": {str(i + 1): int(g) for i, g in enumerate(self.seq_gaps)},
             "asymmetric_edge_samples": self.asymmetric_samples(),
-            "dropped_by_agents": {str(a): d for a, d in sorted(self.dropped.items())},
+            "dropped_by_agents": {str(a): dict(s.dropped) for a, s in sorted(self.last_of_run.items())},
             "dropped_by_supervisor": dict(dropped_by_supervisor),
-            "loop": {
-                str(a): {"period_s": p, "deadline_misses": m, "nbr_age_max_s": g, **self.health.get(a, {})}
-                for a, (p, m, g) in sorted(self.loop.items())
-            },
+            "loop": {str(a): loop_health(s) for a, s in sorted(self.last_of_run.items())},
             **(extra or {}),
         }
 
@@ -308,6 +294,21 @@ class Recorder:
         except OSError as exc:
             raise NotWritten(exc, summary) from exc
         return summary
+
+
+def loop_health(s: AgentState) -> dict[str, float]:
+    """An agent's loop and delivery health, as its state says."""
+    return {
+        "period_s": s.loop_period_s,
+        "deadline_misses": s.deadline_misses,
+        "nbr_age_max_s": s.nbr_age_max_s,
+        "rx_latency_p50_s": s.rx_latency_p50_s,
+        "rx_latency_p99_s": s.rx_latency_p99_s,
+        "rx_rate_hz": s.rx_rate_hz,
+        "nbr_age_p99_s": s.nbr_age_p99_s,
+        "degree_exceeded": s.degree_exceeded,
+        "ticks": s.tick + 1,
+    }
 
 
 def _chunks(ticks: int, n: int, budget: int = 4_000_000) -> list[slice]:
