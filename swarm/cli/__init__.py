@@ -32,11 +32,12 @@ def _node(module: str) -> Callable[[argparse.Namespace], int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from swarm.cli import live, offline
+    from swarm.cli import compare, live, offline
 
     p = argparse.ArgumentParser(prog="swarm", description="Formation control of unicycle robots (thesis Ch. 4).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     offline.add_commands(sub)
+    compare.add_commands(sub)
     live.add_commands(sub)
     for name, (module, text) in NODES.items():
         sp = sub.add_parser(name, help=text)

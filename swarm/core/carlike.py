@@ -27,8 +27,8 @@ max|theta''| s (h - s) / 2, the position error of one sub-step of length h is at
 t_1 the time the steering moves (after the stop the path is an exact arc). theta and phi carry no
 truncation error (rounding only), so in open loop position errors do not feed back and the
 bounds of successive periods add. m is chosen per call as the least integer meeting `tol_m`
-(default 1e-9 m) for the worst robot, capped at `max_substeps`; the bound actually achieved is
-returned either way.
+(default 1e-9 m) for the worst robot (or for each robot: `per_robot`), capped at
+`max_substeps`; the bound actually achieved is returned either way.
 
 The steering stop: phi is confined to [-phi_max, phi_max], phi_max < pi/2 (default
 pi/2 - 1e-3 rad, i.e. just short of the singularity; a real chassis would set its mechanical
@@ -111,11 +111,15 @@ def carlike_step(
     tol_m: float = DEFAULT_TOL_M,
     substeps: int | None = None,
     max_substeps: int = 4096,
+    per_robot: bool = False,
 ) -> CarLikeStep:
     """(5.1) over dt with (v, omega) held, q (B, 4); see the module docstring for the method and bound.
 
     `substeps` fixes m; otherwise m is the least integer with bound <= tol_m for every robot,
-    at most `max_substeps`. |phi| must not exceed phi_max < pi/2 on entry.
+    at most `max_substeps`; with `per_robot`, for each robot on its own (so a robot's step does
+    not depend on which robots share its batch: an agent's B = 1 and the simulator's B = N agree
+    bit for bit; `substeps` of the result is then the largest). |phi| must not exceed phi_max < pi/2
+    on entry.
     """
     if not 0 < phi_max_rad < math.pi / 2:
         raise ValueError(f"phi_max_rad must lie in (0, pi/2), got {phi_max_rad}")
@@ -138,9 +142,16 @@ def carlike_step(
     far = np.maximum(np.abs(ph0), np.abs(ph1))
     theta_dd = np.abs(v * w) / (ell * np.cos(far) ** 2)
     bound_one = np.abs(v) * theta_dd * t1**3 / 12.0
+    if substeps is None and per_robot and b > 1:
+        rows_m = np.array([_least_substeps(float(x), tol_m, max_substeps) for x in bound_one])
+        out_q, out_b, hit = np.empty_like(q), np.empty(b), np.empty(b, dtype=bool)
+        for m_rows in np.unique(rows_m):
+            r = np.flatnonzero(rows_m == m_rows)
+            part = carlike_step(q[r], v[r], w[r], dt, ell[r], phi_max_rad, tol_m, int(m_rows), max_substeps)
+            out_q[r], out_b[r], hit[r] = part.q, part.error_bound_m, part.stop_hit
+        return CarLikeStep(out_q, out_b, int(rows_m.max()), hit)
     if substeps is None:
-        need = math.sqrt(float(np.max(bound_one, initial=0.0)) / tol_m) if tol_m > 0 else float(max_substeps)
-        m = int(min(max(math.ceil(need), 1), max_substeps))
+        m = _least_substeps(float(np.max(bound_one, initial=0.0)), tol_m, max_substeps)
     else:
         m = int(substeps)
     # Phase 1: exact heading at the sub-step nodes, chords of exact arcs between them.
@@ -159,6 +170,12 @@ def carlike_step(
         pose = np.where(stop_hit[:, None], arc, pose)
     out = np.column_stack((pose[:, 0], pose[:, 1], wrap_angle(pose[:, 2]), ph1))
     return CarLikeStep(out, bound_one / m**2, m, stop_hit)
+
+
+def _least_substeps(bound_one: float, tol_m: float, max_substeps: int) -> int:
+    """The least m with bound_one / m^2 <= tol_m, within [1, max_substeps]."""
+    need = math.sqrt(bound_one / tol_m) if tol_m > 0 else float(max_substeps)
+    return int(min(max(math.ceil(need), 1), max_substeps))
 
 
 class SimulatedCarLikes:
@@ -217,7 +234,7 @@ class SimulatedCarLikes:
     def command(self, v: ArrayLike, omega: ArrayLike, dt: float) -> None:
         """Hold (v, steering rate omega), each (B,), for dt seconds (after the actuator limits)."""
         v_lim, w_lim = self.limits.apply(v, omega)
-        step = carlike_step(self._q, v_lim, w_lim, dt, self.wheelbase_m, self.phi_max_rad, self.tol_m)
+        step = carlike_step(self._q, v_lim, w_lim, dt, self.wheelbase_m, self.phi_max_rad, self.tol_m, per_robot=True)
         self._q = step.q
         self.error_bound_m += step.error_bound_m
         self.stop_hits += step.stop_hit

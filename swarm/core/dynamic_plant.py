@@ -89,18 +89,48 @@ def dynamic_unicycle_step(
     dt: float,
     tolerance_m: float = 1e-12,
     max_substeps: int = 1 << 16,
+    per_robot: bool = False,
+    substeps: int | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """(3.21) over dt with (F, tau) held: (next state (B, 5), bound on each robot's position error (B,) m)."""
+    """(3.21) over dt with (F, tau) held: (next state (B, 5), bound on each robot's position error (B,) m).
+
+    S is doubled until every robot's bound is met; with `per_robot`, for each robot on its own (a
+    robot's step then does not depend on its batch: B = 1 and B = N agree bit for bit); `substeps`
+    fixes S.
+    """
     s = np.asarray(state, dtype=float).reshape(-1, 5)
     a = np.broadcast_to(np.asarray(force, dtype=float) / bodies.mass_kg, s.shape[:1])
     alpha = np.broadcast_to(np.asarray(torque, dtype=float) / bodies.inertia_kg_m2, s.shape[:1])
     th0, v0, w0 = s[:, 2], s[:, 3], s[:, 4]
     speed_max = np.abs(v0) + np.abs(a) * dt
     rate_max = np.abs(w0) + np.abs(alpha) * dt
-    substeps = 1
-    bound = quadrature_error_bound(speed_max, a, rate_max, alpha, dt, substeps)
-    while np.any(bound > tolerance_m) and substeps < max_substeps:
-        substeps *= 2
+    if substeps is None and per_robot and s.shape[0] > 1:
+        rows_s = np.ones(s.shape[0], dtype=np.int64)
+        bound = quadrature_error_bound(speed_max, a, rate_max, alpha, dt, 1)
+        todo = (bound > tolerance_m) & (rows_s < max_substeps)
+        while todo.any():
+            rows_s[todo] *= 2
+            for sub in np.unique(rows_s[todo]):
+                r = todo & (rows_s == sub)
+                bound[r] = quadrature_error_bound(speed_max[r], a[r], rate_max[r], alpha[r], dt, int(sub))
+            todo = (bound > tolerance_m) & (rows_s < max_substeps)
+        nxt, out_b = np.empty_like(s), np.empty(s.shape[0])
+        f = np.broadcast_to(np.asarray(force, dtype=float), s.shape[:1])
+        tq = np.broadcast_to(np.asarray(torque, dtype=float), s.shape[:1])
+        for sub in np.unique(rows_s):
+            r = np.flatnonzero(rows_s == sub)
+            part = RigidBodies(_rows(bodies.mass_kg, r), _rows(bodies.inertia_kg_m2, r))
+            nxt[r], out_b[r] = dynamic_unicycle_step(
+                s[r], f[r], tq[r], part, dt, tolerance_m, max_substeps, substeps=int(sub)
+            )
+        return nxt, out_b
+    if substeps is None:
+        substeps = 1
+        bound = quadrature_error_bound(speed_max, a, rate_max, alpha, dt, substeps)
+        while np.any(bound > tolerance_m) and substeps < max_substeps:
+            substeps *= 2
+            bound = quadrature_error_bound(speed_max, a, rate_max, alpha, dt, substeps)
+    else:
         bound = quadrature_error_bound(speed_max, a, rate_max, alpha, dt, substeps)
     h = dt / substeps
     t = ((np.arange(substeps)[:, None] + 0.5 * (_XI[None, :] + 1.0)) * h).ravel()  # nodes in [0, dt]
@@ -120,6 +150,10 @@ def dynamic_unicycle_step(
         axis=-1,
     )
     return nxt, bound
+
+
+def _rows(a: FloatArray, r: np.ndarray) -> FloatArray:
+    return a[r] if a.ndim else a
 
 
 class DynamicUnicycles:
@@ -151,7 +185,7 @@ class DynamicUnicycles:
 
     def command(self, force: ArrayLike, torque: ArrayLike, dt: float) -> None:
         self._s, self.last_error_bound_m = dynamic_unicycle_step(
-            self._s, force, torque, self.bodies, dt, self.tolerance_m
+            self._s, force, torque, self.bodies, dt, self.tolerance_m, per_robot=True
         )
 
     def displace(self, b: int, dx: float, dy: float) -> None:

@@ -73,10 +73,8 @@ def lyapunov_on_edges(
     n = e.shape[0]
     if not law.saturated:
         return float(0.5 * np.sum(th2 + quad_e + 0.5 * np.bincount(i, quad_pair, minlength=n)))
-    if law.normaliser == "thesis":
-        coupling = 0.5 * np.log1p(np.bincount(i, quad_pair, minlength=n))
-    else:
-        coupling = 0.5 * np.bincount(i, np.log1p(quad_pair), minlength=n)
+    per_robot = np.bincount(i, quad_pair if law.normaliser == "thesis" else np.log1p(quad_pair), minlength=n)
+    coupling = 0.5 * (np.log1p(per_robot) if law.normaliser == "thesis" else per_robot)
     return float(0.5 * np.sum(np.log1p(quad_e) + coupling + th2))
 
 

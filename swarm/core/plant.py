@@ -54,7 +54,9 @@ def unicycle_rate(q: ArrayLike, v: ArrayLike, omega: ArrayLike) -> FloatArray:
 class Plant(Protocol):
     """What an agent needs of its B robots: read their poses, command them for one period, displace one.
 
-    Simulated unicycles implement it here; a real robot's driver can stand behind it later.
+    Simulated unicycles implement it here, any mix of plants in swarm.core.plants (SimulatedPlants,
+    whose `state` adds the car-likes' steering angles or the dynamic unicycles' velocities, and
+    whose command takes each robot's own inputs); a real robot's driver can stand behind it later.
     """
 
     @property
@@ -80,6 +82,11 @@ class SimulatedUnicycles:
 
     @property
     def pose(self) -> FloatArray:
+        return self._q.copy()
+
+    @property
+    def state(self) -> FloatArray:
+        """(B, 3): the full state, which for the kinematic unicycle is its pose (swarm.core.plants)."""
         return self._q.copy()
 
     def command(self, v: ArrayLike, omega: ArrayLike, dt: float) -> None:

@@ -2,14 +2,53 @@
 
 A tick at t_k has two halves around the exchange of states:
 
-    observe(t_k, q)          desired states (4.2), (3.4) -> own errors e_i (4.3), theta_i^e (wrapped)
+    observe(t_k, state)      desired states (4.2), (3.4) -> own errors e_i (4.3), theta_i^e (wrapped)
                              -> what each robot publishes
-    act(obs, neighbours, dt) the neighbours' errors in slots -> the law (Chapter 4) -> actuator
-                             limits (3.35) -> the unicycle (4.1) integrated exactly over dt
+    act(obs, neighbours, dt) the neighbours' errors in slots -> the law -> actuator limits (3.35)
+                             -> [the safety filter] -> the plant integrated exactly over dt
 
 The centralised simulator runs it with B = N and every robot visible (neighbours chosen by the
 graph); an agent runs it with B = 1, a host with B = its robots, neighbours from what they hear.
-Nothing here knows of Zenoh, asyncio or a wall clock.
+Nothing here knows of Zenoh, asyncio or a wall clock. `Scenario.core(indices)` builds the core:
+this module's FormationCore for the Chapter 4 laws on unicycles (the runtime's hot path, kept as
+it was), swarm.core.general.GeneralCore (a subclass, same calls) for the Chapter 3 and Chapter 5
+laws and for mixed formations. `Scenario.plants(indices, states)` builds the matching plants.
+
+What a runner must call, per law (the simulators in swarm.sim do exactly this)
+------------------------------------------------------------------------------
+Every law: `state = plants.state` ((B, W): (x, y, theta) for unicycles, (x, y, theta, phi) with
+car-likes, (x, y, theta, v, omega) for dynamic unicycles; swarm.core.plants), then
+`obs = core.observe(t, state, desired, k)`, publish, gather the neighbours, then
+`cmd = core.act(obs, nbrs, dt[, sensed])` and `plants.command(*cmd.plant_inputs(), dt)`.
+What each robot b publishes and each receiver puts in the slots (Neighbours):
+
+- Chapter 4 laws: e = obs.e[b], theta_e = obs.theta_e[b] (AgentState e_x, e_y, theta_e, as now);
+  `Neighbours.from_lists([(j - 1, e_x, e_y, theta_e), ...])`.
+- cascade-kinematic (3.7), cascade-saturated (3.38): the same fields and the sender's heading
+  theta_j (AgentState.theta = obs.q[b, 2], already sent): `from_lists(rows, theta=...)`. The core
+  rotates e_j by theta_j itself (never by the receiver's heading), as the simulator does.
+- cascade-dynamic (3.28): also the sender's robot-frame error rates (3.6), obs.error_rate[b]
+  (3 floats; new AgentState fields, e.g. xe_rate, ye_rate, theta_e_rate), which follow from its
+  measured velocities at t_k, so one exchange still suffices: `from_lists(rows, theta=...,
+  error_rate=...)`. cmd.plant_inputs() are (F, tau); cmd.v, cmd.omega report the measured
+  velocities. AgentState.v/omega should then carry the measured velocities too.
+- carlike-backstepping, carlike-pure-coordination, and every robot of a formation that contains a
+  car-like (core.exchanges == 2): TWO exchanges per tick, both at t_k.
+    1. publish e, theta_e (and phi = obs.state[b, 3] for logs: new AgentState field);
+       nbrs = from_lists(rows); `half = core.act_speed(obs, nbrs)`: each robot's speed (5.19)
+       (a Chapter 4 robot: its law's v) after the limits, and its world-frame error rate
+       e_b' = p_b^d' - v_b (cos theta_b, sin theta_b), half.e_rate[b] (2 floats);
+    2. publish half.e_rate[b] (new AgentState fields e_rate_x, e_rate_y, stamped with the tick);
+       wait for the neighbours' (lockstep: the second barrier of the tick);
+       nbrs2 = nbrs.with_e_rate([[(ex', ey') per slot, in nbrs' slot order], ...]);
+       `cmd = core.act(obs, nbrs2, dt)`: the steering rate (5.36) from the neighbours' e_j' at the
+       same instant (act recomputes the speed from the same inputs: the same bits as half.v).
+  A runtime with one exchange only would have to use the previous tick's e_j': a one-tick delay
+  that the theorem does not cover. The simulators do both exchanges at the same instant.
+- [safety] (kinematic unicycles only): `act(obs, nbrs, dt, sensed=Sensed(xy, mask, age))` with the
+  positions (AgentState x, y) of every robot heard, not only graph neighbours, and their ages
+  (mission time minus the sample's t; zero in lockstep); the filter ignores those beyond its
+  sensing radius. cmd.safety says which robots it changed.
 """
 
 from __future__ import annotations
@@ -18,77 +57,26 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from swarm.core.errors import heading_error, tracking_error
+from swarm.core.exchange import Commands, IntArray, Neighbours, Observation, SafetyOutcome, Sensed, SpeedStage
 from swarm.core.gains import FormationGains
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray, in_range
 from swarm.core.laws import LawConfig, LocalGains, LocalInputs
-from swarm.core.plant import ActuatorLimits, unicycle_step
+from swarm.core.laws.chapter5.backstepping import world_error_rate
+from swarm.core.plant import ActuatorLimits, unicycle_rate, unicycle_step
 from swarm.core.reference import DesiredStates, HeadingMode, Shape, Trajectory, desired_states
-
-IntArray = NDArray[np.int64]
-
-
-@dataclass(frozen=True)
-class Observation:
-    """Robots' states at t and what follows from them: all (B, ...) arrays."""
-
-    t: float
-    q: FloatArray  # (B, 3)
-    p_d: FloatArray  # (B, 2)
-    theta_d: FloatArray
-    v_d: FloatArray
-    omega_d: FloatArray
-    e: FloatArray  # (B, 2), (4.3)
-    theta_e: FloatArray  # (B,), wrapped to (-pi, pi]
-
-
-@dataclass(frozen=True)
-class Neighbours:
-    """The neighbour states each robot couples with this tick, in K slots per robot.
-
-    index[b, k] is the 0-based formation index of robot b's k-th neighbour, -1 for an empty slot
-    (its gains are zero, so padding is exact).
-    """
-
-    index: IntArray  # (B, K)
-    e: FloatArray  # (B, K, 2)
-    theta_e: FloatArray  # (B, K)
-
-    @staticmethod
-    def none(b: int) -> Neighbours:
-        return Neighbours(np.full((b, 0), -1, dtype=np.int64), np.zeros((b, 0, 2)), np.zeros((b, 0)))
-
-    @staticmethod
-    def from_lists(per_robot: Sequence[Sequence[tuple[int, float, float, float]]]) -> Neighbours:
-        """Slots from each robot's list of (0-based index, e_x, e_y, theta_e), padded to the longest."""
-        b, k = len(per_robot), max((len(r) for r in per_robot), default=0)
-        index = np.full((b, k), -1, dtype=np.int64)
-        e = np.zeros((b, k, 2))
-        th = np.zeros((b, k))
-        for i, row in enumerate(per_robot):
-            for s, (j, ex, ey, te) in enumerate(row):
-                index[i, s] = j
-                e[i, s] = (ex, ey)
-                th[i, s] = te
-        return Neighbours(index, e, th)
-
-
-@dataclass(frozen=True)
-class Commands:
-    """The tick's inputs and where they take the robots."""
-
-    v: FloatArray  # (B,) commanded by the law
-    omega: FloatArray
-    v_applied: FloatArray  # after the actuator limits
-    omega_applied: FloatArray
-    q_next: FloatArray  # (B, 3) at t + dt
+from swarm.core.safety import SafetyConfig, safe_inputs
 
 
 class FormationCore:
-    """The law, the reference and the gain rows of B robots (0-based formation indices)."""
+    """The law, the reference and the gain rows of B robots (0-based formation indices): the
+    Chapter 4 laws on kinematic unicycles, with the safety filter if `safety` is given."""
+
+    #: Exchanges of states per tick (module docstring): 2 where car-likes need their neighbours' e_j'.
+    exchanges = 1
 
     def __init__(
         self,
@@ -99,9 +87,11 @@ class FormationCore:
         gains: FormationGains,
         limits: ActuatorLimits,
         indices: Sequence[int],
+        safety: SafetyConfig | None = None,
     ) -> None:
         idx = np.asarray(list(indices), dtype=np.int64)
         self.law = law
+        self.safety = safety
         self.trajectory = trajectory
         self.shape = shape.robots([int(i) for i in idx])  # l_i^d of these robots alone
         self.heading = heading
@@ -116,6 +106,11 @@ class FormationCore:
     @property
     def size(self) -> int:
         return int(self.indices.size)
+
+    @property
+    def state_width(self) -> int:
+        """W of the states observe takes (swarm.core.plants): 3, the pose."""
+        return 3
 
     def desired(self, times: ArrayLike) -> DesiredStates:
         """Desired states (4.2), (3.4) of these robots at every time of `times` (T,), in one call."""
@@ -144,10 +139,42 @@ class FormationCore:
             c_theta_pair=self.pair_theta[rows, j] * used,
         )
 
-    def act(self, obs: Observation, nbrs: Neighbours, dt: float) -> Commands:
-        """The law on the neighbours' errors, the limits, and the exact plant step over dt."""
+    def act(self, obs: Observation, nbrs: Neighbours, dt: float, sensed: Sensed | None = None) -> Commands:
+        """The law on the neighbours' errors, the limits, [the safety filter on `sensed`], and the
+        exact plant step over dt."""
         v, omega, v_app, w_app = self.inputs(obs, nbrs)
-        return Commands(v, omega, v_app, w_app, unicycle_step(obs.q, v_app, w_app, dt))
+        if self.safety is None:
+            return Commands(v, omega, v_app, w_app, unicycle_step(obs.q, v_app, w_app, dt))
+        safe = self.filtered(obs.q, v_app, w_app, dt, sensed)
+        return Commands(v, omega, safe.v, safe.omega, unicycle_step(obs.q, safe.v, safe.omega, dt), safety=safe.outcome)
+
+    def filtered(self, q: FloatArray, v: FloatArray, omega: FloatArray, dt: float, sensed: Sensed | None) -> _Filtered:
+        """The safety filter (swarm.core.safety) on limited inputs of unicycles at poses q (B, 3)."""
+        assert self.safety is not None
+        if sensed is None:
+            raise ValueError(
+                "this formation runs the safety filter: act(obs, nbrs, dt, sensed=Sensed(xy, mask, age)) needs "
+                "the positions of the robots around (all heard, not only the graph's neighbours)"
+            )
+        out = safe_inputs(q, v, omega, sensed.xy, sensed.mask, self.safety, self.limits, dt, sensed.age)
+        return _Filtered(out.v, out.omega, SafetyOutcome(out.active, out.feasible, out.h_min))
+
+    def act_speed(self, obs: Observation, nbrs: Neighbours) -> SpeedStage:
+        """The first half of a two-exchange tick (module docstring); here for uniformity, since the
+        Chapter 4 laws need one exchange: the limited speeds and each robot's e_b'."""
+        v, _, v_app, _ = self.inputs(obs, nbrs)
+        return SpeedStage(v, v_app, world_error_rate(obs.q[:, 2], obs.theta_e, obs.v_d, v_app))
+
+    def state_rate(self, obs: Observation, nbrs: Neighbours) -> FloatArray:
+        """The closed loop's state derivative (B, W) with the law evaluated continuously (continuous mode)."""
+        _, _, v, omega = self.inputs(obs, nbrs)
+        return unicycle_rate(obs.q, v, omega)
+
+    def everyone(self, obs: Observation) -> Sensed:
+        """B = N, every state fresh: each robot's slots hold the other robots within the filter's
+        sensing radius, by increasing index (what the simulator's safety filter sees)."""
+        assert self.safety is not None
+        return Sensed.nearby(obs.q, obs.q[:, :2], self.safety.sensing_radius_m, np.arange(self.size))
 
     def inputs(self, obs: Observation, nbrs: Neighbours) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(v, omega) from the law and after the limits, without moving the robots (continuous mode)."""
@@ -171,6 +198,13 @@ class FormationCore:
         return Neighbours(index, np.broadcast_to(obs.e, (n, n, 2)), np.broadcast_to(obs.theta_e, (n, n)))
 
 
+@dataclass(frozen=True)
+class _Filtered:
+    v: FloatArray
+    omega: FloatArray
+    outcome: SafetyOutcome
+
+
 def in_range_of(
     own_xy: FloatArray, peer_xy: FloatArray, was_edge: BoolArray, radius_m: float, hysteresis_m: float
 ) -> BoolArray:
@@ -183,4 +217,14 @@ def in_range_of(
     return in_range(d, was_edge, radius_m, hysteresis_m)
 
 
-__all__ = ["Commands", "FormationCore", "Neighbours", "Observation", "in_range_of"]
+__all__ = [
+    "Commands",
+    "FormationCore",
+    "IntArray",
+    "Neighbours",
+    "Observation",
+    "SafetyOutcome",
+    "Sensed",
+    "SpeedStage",
+    "in_range_of",
+]

@@ -2,7 +2,8 @@
 
 DIR/trajectory.csv  t,agent,x,y,theta,x_d,y_d,theta_d,e_x,e_y,theta_e,v,omega (one row per robot per sample;
                     v, omega as applied to the plant)
-DIR/summary.json    scenario, law, graph, mode, dt, duration and the metrics (see ``summarise``)
+DIR/summary.json    scenario, law(s), plants, graph, mode, dt, duration, the metrics, the closest pair and
+                    what the safety filter did (see ``summarise``)
 DIR/events.jsonl    one JSON object per event: perturbation, edge-added, edge-removed, ...
 """
 
@@ -18,7 +19,12 @@ from typing import Any
 import numpy as np
 
 from swarm.core.gains import formation_gains_on
+from swarm.core.geometry import rotate_inverse
+from swarm.core.laws import LawConfig
+from swarm.core.laws.chapter3 import saturated_input_bounds
+from swarm.core.laws.chapter3.lyapunov import heading_lyapunov, kinematic_tracking_lyapunov, saturated_tracking_lyapunov
 from swarm.core.metrics import (
+    PAIR_BUDGET,
     edge_counts,
     formation_index,
     lyapunov,
@@ -30,25 +36,80 @@ from swarm.core.metrics import (
 )
 from swarm.core.run import Run
 from swarm.scenario import Scenario
-from swarm.scenario.conditions import Violation, saturation_bounds, stability_limit
+from swarm.scenario.chapters import cascade_gains
+from swarm.scenario.conditions import Violation, feedforward_extremes, saturation_bounds, stability_limit
+from swarm.scenario.plants import chapter4_only, robot_laws, robot_plants
 
 TRAJECTORY_HEADER = ["t", "agent", "x", "y", "theta", "x_d", "y_d", "theta_d", "e_x", "e_y", "theta_e", "v", "omega"]
 SCHEMA_VERSION = 1
 
 
-def run_metrics(run: Run, scenario: Scenario) -> dict[str, Any]:
-    """Time series of the metrics: I, V, max ||e_i||, max ||sigma_ij||, edge count."""
-    l = scenario.reference.shape.evaluate(run.t).l
+def lyapunov_series(run: Run, scenario: Scenario) -> tuple[np.ndarray, str]:
+    """V at every sample, and which function it is: the Chapter 4 law's (4.15), (4.35), (4.50),
+    (4.65); for the Chapter 3 laws the chapter's stage functions summed ((3.15), or Theorem
+    3.2.10's, plus 1/2 |Theta^e|^2; the dynamic law's velocity terms left out); for the Chapter 5
+    laws and mixed formations (4.15) on the world-frame errors, i.e. (5.17) / 2 without the z_i^2."""
     gains = scenario.formation_gains()
-    pairs = np.stack([formation_gains_on(gains, a).c_sigma for a in run.adjacency]) if run.adjacency.size else None
-    assert pairs is not None
+    ch4 = chapter4_only(scenario)
+    if not ch4 and robot_laws(scenario)[0].chapter == 3:
+        c, c_pair = cascade_gains(scenario)
+        err = np.concatenate((rotate_inverse(run.q[..., 2], run.e), run.theta_e[..., None]), axis=-1)
+        if scenario.law.name == "cascade-saturated":
+            return saturated_tracking_lyapunov(err) + heading_lyapunov(
+                err
+            ), "Thm 3.2.10: 1/2 |(X, Y)|^2 + 1/2 |Theta|^2"
+        return kinematic_tracking_lyapunov(err, c, c_pair) + heading_lyapunov(err), "(3.15) + 1/2 |Theta^e|^2"
+    law = scenario.law if ch4 else LawConfig()
+    v = np.empty(run.t.size)
+    n = run.e.shape[-2]
+    chunk = max(1, PAIR_BUDGET // max(1, n * n))  # (ticks, N, N, 2) gains stay bounded at any N
+    for k0 in range(0, run.t.size, chunk):
+        k1 = min(run.t.size, k0 + chunk)
+        pairs = np.stack([formation_gains_on(gains, a).c_sigma for a in run.adjacency[k0:k1]])
+        v[k0:k1] = lyapunov(law, run.e[k0:k1], run.theta_e[k0:k1], gains.c_e, pairs)
+    if not ch4:
+        return v, "(4.15) = (5.17)/2 without the z_i^2 terms"
+    return v, {"pure-coordination": "(4.35)", "saturated-pure-coordination": "(4.65)"}.get(
+        law.name, "(4.50)" if law.saturated else "(4.15)"
+    )
+
+
+def run_metrics(run: Run, scenario: Scenario) -> dict[str, Any]:
+    """Time series of the metrics: I, V (and which function it is), max ||e_i||, max ||sigma_ij||, edge count."""
+    l = scenario.reference.shape.evaluate(run.t).l
+    v, label = lyapunov_series(run, scenario)
     return {
         "I": formation_index(run.q[..., :2], l),
-        "V": lyapunov(scenario.law, run.e, run.theta_e, gains.c_e, pairs),
+        "V": v,
+        "V_function": label,
         "e_norm": tracking_norms(run.e),
         "sigma_max": max_coordination_error(run.e),
         "edges": edge_counts(run.adjacency),
     }
+
+
+def proximity_summary(run: Run, scenario: Scenario) -> dict[str, Any]:
+    """The closest pair over the run (distance, time, robot ids) and, with [safety], what the filter did."""
+    d_min, pair = run.proximity()
+    if d_min.size == 0 or not np.isfinite(d_min).any():
+        return {"min_pair_distance_m": None, "t_s": None, "pair": None}
+    k = int(np.argmin(d_min))
+    out: dict[str, Any] = {
+        "min_pair_distance_m": rounded(float(d_min[k])),
+        "t_s": rounded(float(run.t[k])),
+        "pair": [int(i) + 1 for i in pair[k]],
+    }
+    if scenario.safety is not None:
+        d_s = scenario.safety.safety_distance_m
+        active, feasible = run.safety_active, run.safety_feasible
+        out["safety"] = {
+            **scenario.safety.model_dump(),
+            "samples_below_d_s": int(np.sum(d_min < d_s)),
+            "active_tick_share": None if active is None else rounded(float(np.mean(active.any(axis=1)))),
+            "active_robot_tick_share": None if active is None else rounded(float(np.mean(active))),
+            "infeasible_robot_ticks": None if feasible is None else int(np.sum(~feasible)),
+        }
+    return out
 
 
 def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violation]) -> dict[str, Any]:
@@ -67,6 +128,7 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
         "schema": SCHEMA_VERSION,
         "scenario": scenario.name,
         "law": scenario.law.name,
+        "plant": scenario.plant.kind,
         "normaliser": scenario.law.normaliser if scenario.law.saturated else None,
         "graph": scenario.graph.model_dump(),
         "mode": mode,
@@ -80,6 +142,7 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
             "I_final": rounded(m["I"][-1]),
             "V_initial": rounded(m["V"][0]),
             "V_final": rounded(m["V"][-1]),
+            "V_function": m["V_function"],
             "final_e_norm_m": [rounded(x) for x in m["e_norm"][-1]],
             "final_sigma_max_m": rounded(m["sigma_max"][-1]),
             "max_abs_v_m_s": rounded(np.abs(run.v).max()),  # commanded by the law
@@ -93,7 +156,14 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
             "edges_max": int(m["edges"].max()),
             "edge_changes": sum(1 for ev in run.events if str(ev["kind"]).startswith("edge-") and ev["t"] != t[0]),
         },
+        "proximity": proximity_summary(run, scenario),
     }
+    laws, plants = robot_laws(scenario), robot_plants(scenario)
+    if len(set(laws)) > 1 or len({p.kind for p in plants}) > 1:  # a mixed formation: each robot's
+        summary["laws"] = [law.name for law in laws]
+        summary["plants"] = [p.kind for p in plants]
+    if scenario.law.name == "cascade-saturated":
+        summary["saturation"] = cascade_saturation(run, scenario)
     if scenario.law.saturated:
         b = saturation_bounds(scenario)
         lim_a = scenario.limits.actuator_limits()
@@ -120,6 +190,28 @@ def summarise(run: Run, scenario: Scenario, mode: str, violations: list[Violatio
             "omega_within_omega_bar": bool(np.abs(run.omega).max() <= lim_a.omega_max_rad_s + 1e-12),
         }
     return summary
+
+
+def cascade_saturation(run: Run, scenario: Scenario) -> dict[str, Any]:
+    """(3.52)/(3.53) of Theorem 3.2.10 for the scenario, and the inputs the run reached."""
+    law = scenario.law
+    assert law.alpha is not None and law.gamma is not None
+    c, c_pair = cascade_gains(scenario)
+    v_star, w_star, _ = feedforward_extremes(scenario)
+    lim = scenario.limits.actuator_limits()
+    b = saturated_input_bounds(c, c_pair, law.alpha, law.gamma, v_star, w_star, lim.v_max_m_s, lim.omega_max_rad_s)
+    return {
+        "v_bar": rounded(lim.v_max_m_s),
+        "omega_bar": rounded(lim.omega_max_rad_s),
+        "3.52_v_bound": [rounded(x) for x in b.v_bound],
+        "3.53_omega_bound": [rounded(x) for x in b.omega_bound],
+        "3.43_holds": bool(np.all(b.v_ok)),
+        "3.44_holds": bool(np.all(b.omega_ok)),
+        "max_abs_v_commanded": rounded(np.abs(run.v).max()),
+        "max_abs_omega_commanded": rounded(np.abs(run.omega).max()),
+        "v_within_3_52": bool(np.all(np.abs(run.v) <= b.v_bound + 1e-12)),
+        "omega_within_3_53": bool(np.all(np.abs(run.omega) <= b.omega_bound + 1e-12)),
+    }
 
 
 def write_trajectory_csv(run: Run, path: Path, present: np.ndarray | None = None) -> None:

@@ -15,10 +15,12 @@ from numpy.typing import NDArray
 
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import complete_graph, is_connected
+from swarm.core.laws.chapter5 import CONDITIONS as C5_CONDITIONS
 from swarm.core.reference import desired_states
 from swarm.core.stability import StabilityLimit, formation_stability_limit, local_stability_limit, strongest
 from swarm.exceptions import ConditionError
 from swarm.scenario import FormationGains, RangeGraph, Scenario
+from swarm.scenario.plants import chapter4_only, robot_laws
 
 #: Condition ids, with what each means.
 CONDITIONS: dict[str, str] = {
@@ -30,7 +32,20 @@ CONDITIONS: dict[str, str] = {
     "4.48": "v_bar >= v* + alpha_bar (resp. (4.63))",
     "4.49": "omega_bar >= omega* + beta_bar + 2 v* (sum of square roots of gains), as printed (resp. (4.64))",
     "tight-4.49": "omega_bar >= omega* + beta_bar + v* (sqrt(max c^e) + sqrt(sum_j max c_ij^sigma)) / 2 (swarm)",
-    "sampled-stability": "dt < 2 / lambda_max of the zero-order-hold loop (docs/theory.md §4)",
+    "sampled-stability": "dt < 2 / lambda_max of the zero-order-hold loop (docs/theory.md §4; an estimate for "
+    "the Chapter 3 and 5 laws)",
+    # Chapter 3 (Theorems 3.2.1, 3.2.7, 3.2.10), with positive-gains, symmetric-gains, feedforward-speed above:
+    "self-coupling": "c~_ii = 0 (Chapter 3)",
+    "persistent-excitation": "omega_i^d persistently exciting over a 10 s window (Definition A.2; Chapter 3)",
+    "3.39": "v_i^* < v_bar (Theorem 3.2.10)",
+    "3.40": "omega_i^* < omega_bar (Theorem 3.2.10)",
+    "3.43": "v_i^* + alpha_bar (c_i^x + 2 sum_j c~_ij^x) <= v_bar: (3.52) within the limit (Theorem 3.2.10)",
+    "3.44": "omega_i^* + gamma_bar (c_i^theta + 2 sum_j c~_ij^theta) <= omega_bar: (3.53) (Theorem 3.2.10)",
+    # Chapter 5 and mixed formations, the safety filter:
+    **C5_CONDITIONS,
+    "mixed-formation": "a mixed formation outside W = 2 V(4.15) + sum z^2 (docs/theory.md §8)",
+    "safety-sensing-radius": "R_s >= d_s + 2a + (v_max + v_o) dt: neighbours are first sensed outside the barrier",
+    "safety-spacing": "the shape's closest pair is farther apart than the filter keeps robots at rest",
 }
 
 #: Below this |v_i^d| (m/s) the feedforward speed counts as not bounded away from zero.
@@ -102,7 +117,10 @@ def saturation_bounds(s: Scenario) -> SaturationBounds:
 
 
 def stability_limit(s: Scenario) -> StabilityLimit:
-    """The formation's sampled-data limit; a range graph is taken at its densest (all pairs)."""
+    """The formation's sampled-data limit; a range graph is taken at its densest (all pairs). For the
+    Chapter 3 and 5 laws and mixed formations, an estimate (swarm.scenario.chapters)."""
+    if not chapter4_only(s):
+        return general_stability_limit(s)
     g = s.formation_gains()
     law = s.law
     if isinstance(s.graph, RangeGraph) and s.graph.max_degree is not None:
@@ -145,7 +163,28 @@ def degree_bounded_stability_limit(s: Scenario, g: FormationGains, k: int) -> St
 
 
 def check(s: Scenario) -> list[Violation]:
-    """Every condition the scenario's law needs, with the numbers where one fails."""
+    """Every condition the scenario's laws need, with the numbers where one fails."""
+    if chapter4_only(s):
+        out = _chapter4(s)
+    else:
+        out = law_violations(s)
+        lim = stability_limit(s)
+        if s.dt_s >= lim.dt_max_s:
+            out.append(_sampled(s, lim))
+    return out + safety_violations(s)
+
+
+def _sampled(s: Scenario, lim: StabilityLimit) -> Violation:
+    return Violation(
+        "sampled-stability",
+        f"dt = {s.dt_s * 1e3:.3g} ms is not below the sampled-data limit "
+        f"{lim.dt_max_s * 1e3:.3g} ms (2/lambda_max, lambda_max = {lim.lambda_max:.4g} on the "
+        f"{lim.channel} channel): use a smaller --dt, smaller gains, or the saturated law",
+    )
+
+
+def _chapter4(s: Scenario) -> list[Violation]:
+    """The Chapter 4 laws' conditions (every robot on one Chapter 4 law, unicycles)."""
     out: list[Violation] = []
     g = s.formation_gains()
     law = s.law
@@ -224,14 +263,7 @@ def check(s: Scenario) -> list[Violation]:
         out.extend(_saturation_violations(s))
     lim = stability_limit(s)
     if s.dt_s >= lim.dt_max_s:
-        out.append(
-            Violation(
-                "sampled-stability",
-                f"dt = {s.dt_s * 1e3:.3g} ms is not below the sampled-data limit "
-                f"{lim.dt_max_s * 1e3:.3g} ms (2/lambda_max, lambda_max = {lim.lambda_max:.4g} on the "
-                f"{lim.channel} channel): use a smaller --dt, smaller gains, or the saturated law",
-            )
-        )
+        out.append(_sampled(s, lim))
     return out
 
 
@@ -260,13 +292,18 @@ def _saturation_violations(s: Scenario) -> list[Violation]:
     return out
 
 
+from swarm.scenario.chapters import law_violations, safety_violations  # noqa: E402
+from swarm.scenario.sampling import general_stability_limit  # noqa: E402
+
+
 def enforce(s: Scenario, extra_allowed: tuple[str, ...] = ()) -> list[Violation]:
     """Raise ConditionError for violations the scenario does not allow; return the allowed ones."""
     found = check(s)
     allowed = set(s.allow_violations) | set(extra_allowed)
     refused = [v for v in found if v.condition not in allowed and "all" not in allowed]
     if refused:
-        lines = [f"scenario {s.name!r} breaks a condition of its law ({s.law.name}):"]
+        names = ", ".join(sorted({law.name for law in robot_laws(s)}))
+        lines = [f"scenario {s.name!r} breaks a condition of its law ({names}):"]
         lines += [f"  [{v.condition}] {v.message}" for v in refused]
         ids = " ".join(sorted({v.condition for v in refused}))
         lines.append(f"  to run it anyway: --allow {ids} (or allow_violations in the scenario)")

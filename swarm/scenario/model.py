@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -17,10 +17,22 @@ from swarm.core.gains import FormationGains
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray, chain_graph, complete_graph, edge_graph, empty_graph, ring_graph
 from swarm.core.laws import LawConfig
-from swarm.core.plant import EPUCK, ActuatorLimits
+from swarm.core.plant import EPUCK, ActuatorLimits, SimulatedUnicycles
+from swarm.core.plants import SimulatedPlants
 from swarm.core.reference import HeadingMode, Shape, Trajectory
 from swarm.core.schedule import displacements_by_tick, steps_in
 from swarm.core.step import FormationCore
+from swarm.scenario.plants import (
+    PlantSpec,
+    SafetySpec,
+    UnicyclePlant,
+    infer_plant_kinds,
+    initial_states,
+    make_core,
+    make_plants,
+    robot_laws,
+)
+from swarm.scenario.plants import validate as validate_plants
 
 Vec2 = tuple[float, float]
 
@@ -38,8 +50,16 @@ class Reference(_Model):
 
 
 class Robot(_Model):
+    """A robot: its id, initial state, and (optionally) its own plant and law (swarm.scenario.plants).
+
+    initial: (x [m], y [m], theta [rad]), then for a car-like phi [rad] (default 0), for a dynamic
+    unicycle v [m/s] and omega [rad/s] (default 0, 0).
+    """
+
     id: int = Field(ge=1)
-    initial: tuple[float, float, float]  # x [m], y [m], theta [rad]
+    initial: tuple[float, ...] = Field(min_length=3, max_length=5)
+    plant: PlantSpec | None = None
+    law: LawConfig | None = None
 
 
 class Edge(_Model):
@@ -105,6 +125,13 @@ class Gains(_Model):
     c_sigma: Vec2 = (0.0, 0.0)
     c_theta_pair: float = 0.0
     leader: int | None = None
+    #: Chapter 5: c_i^z of (5.35). Chapter 3 (3.28): c_i^vx, c_i^vv, c_i^omega. One value or one per robot.
+    #: (Chapter 3 reads c_e as (c^x, c^y), c_sigma as (c~^x, c~^y), c_theta_pair as c~^theta; Chapter 5
+    #: takes c_e = (c, c) and c_sigma = (c, c): one gain each.)
+    c_z: float | list[float] | None = None
+    c_vx: float | list[float] | None = None
+    c_vv: float | list[float] | None = None
+    c_omega: float | list[float] | None = None
 
 
 class Perturbation(_Model):
@@ -142,10 +169,18 @@ class Scenario(_Model):
     graph: GraphSpec = FixedGraph(kind="none")
     perturbations: list[Perturbation] = []
     limits: Limits = Limits()
+    plant: PlantSpec = UnicyclePlant()
+    safety: SafetySpec | None = None
     duration_s: float = Field(gt=0)
     dt_s: float = Field(gt=0)
     settle_tolerance_m: float = Field(default=0.01, gt=0)
     allow_violations: list[str] = []
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plant_kinds(cls, data: Any) -> Any:
+        """A [plant] (or a robot's plant) without `kind` is the plant its law drives."""
+        return infer_plant_kinds(data)
 
     @field_validator("robots")
     @classmethod
@@ -179,6 +214,7 @@ class Scenario(_Model):
                     raise ValueError(f"edge {edge.between} names a robot outside 1..{n}")
         if self.law.name == "leader-follower" and self.gains.leader not in ids:
             raise ValueError("law leader-follower needs gains.leader = the id of the leading robot")
+        validate_plants(self)
         return self
 
     @property
@@ -187,7 +223,13 @@ class Scenario(_Model):
 
     @property
     def initial_states(self) -> FloatArray:
-        return np.array([r.initial for r in self.robots], dtype=float)
+        """(N, 3): the initial poses (x, y, theta)."""
+        return np.array([r.initial[:3] for r in self.robots], dtype=float)
+
+    @property
+    def initial_full_states(self) -> FloatArray:
+        """(N, W): the initial full states of the plants (swarm.core.plants), extras defaulting to 0."""
+        return initial_states(self)
 
     @property
     def steps(self) -> int:
@@ -198,17 +240,15 @@ class Scenario(_Model):
         return build_gains(self)
 
     def core(self, indices: Sequence[int] | None = None) -> FormationCore:
-        """The pure tick (swarm.core.step) of robots `indices` (0-based; default all N)."""
-        ref = self.reference
-        return FormationCore(
-            self.law,
-            ref.trajectory,
-            ref.shape,
-            ref.heading,
-            self.formation_gains(),
-            self.limits.actuator_limits(),
-            range(self.size) if indices is None else indices,
-        )
+        """The pure tick (swarm.core.step) of robots `indices` (0-based; default all N): FormationCore
+        for Chapter 4 laws on unicycles, GeneralCore (same calls) for the other laws and mixed formations."""
+        return make_core(self, indices)
+
+    def plants(
+        self, indices: Sequence[int] | None = None, states: Sequence[Sequence[float]] | None = None
+    ) -> SimulatedUnicycles | SimulatedPlants:
+        """Simulated plants of robots `indices` (default all N) from `states` (default the initial ones)."""
+        return make_plants(self, indices, states)
 
     def displacements(self) -> dict[int, list[tuple[int, float, float]]]:
         """Scheduled perturbations as {tick: [(robot id, dx, dy)]} on this scenario's dt grid."""
@@ -225,8 +265,9 @@ def build_gains(s: Scenario) -> FormationGains:
     n = s.size
     g = s.gains
     c_e = np.broadcast_to(np.asarray(g.c_e, dtype=float), (n, 2)).copy()
-    if not s.law.tracks:
-        c_e[:] = 0.0
+    for i, law in enumerate(robot_laws(s)):
+        if not law.tracks:
+            c_e[i] = 0.0
     if s.law.name == "leader-follower" and g.leader is not None:
         keep = c_e[g.leader - 1].copy()
         c_e[:] = 0.0

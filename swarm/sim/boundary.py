@@ -1,9 +1,10 @@
-"""What happens at t_k before u_k in the simulator: due perturbations, then the graph in force."""
+"""What happens at t_k in the simulator: due perturbations, the graph in force, then the exchanges and u_k."""
 
 from __future__ import annotations
 
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray, edge_events, range_graph
+from swarm.core.step import Commands, FormationCore, Neighbours, Observation
 from swarm.scenario import GraphSpec, RangeGraph
 
 
@@ -32,3 +33,20 @@ def at_tick_boundary(
     if previous is None or (previous != adjacency).any():
         events.extend(edge_events(t, previous, adjacency))
     return adjacency
+
+
+def neighbours_at(core: FormationCore, obs: Observation, adjacency: BoolArray) -> Neighbours:
+    """Every state visible (B = N), with both exchanges of a two-exchange core done at this same
+    instant (swarm.core.step): the speeds first, then the slots get every robot's e_j'."""
+    nbrs = core.all_visible(obs, adjacency)
+    if core.exchanges == 2:
+        nbrs = nbrs.with_e_rate_of(core.act_speed(obs, nbrs).e_rate)
+    return nbrs
+
+
+def act_all(core: FormationCore, obs: Observation, adjacency: BoolArray, dt: float) -> Commands:
+    """The tick's commands of all N robots (the safety filter, if any, sees every other robot)."""
+    nbrs = neighbours_at(core, obs, adjacency)
+    if core.safety is None:
+        return core.act(obs, nbrs, dt)
+    return core.act(obs, nbrs, dt, core.everyone(obs))

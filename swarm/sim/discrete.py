@@ -2,7 +2,9 @@
 
 t_k = k dt. At each t_k: perturbations due (first t_k >= t_p) displace their robots; every
 input u_k is computed from all states at t_k; each plant is integrated exactly over
-[t_k, t_{k+1}] with u_k held. The tick is swarm.core.step's, with B = N and every state visible.
+[t_k, t_{k+1}] with u_k held. The tick is swarm.core.step's, with B = N and every state visible;
+a formation with car-likes does its two exchanges at t_k (the speeds and error rates first, then
+the steering), and the safety filter, if the scenario has one, sees every other robot's position.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import numpy as np
 from swarm.core.graph import BoolArray
 from swarm.core.run import Run
 from swarm.scenario import Scenario
-from swarm.sim.boundary import at_tick_boundary
+from swarm.sim.boundary import act_all, at_tick_boundary
 
 
 def simulate_discrete(scenario: Scenario) -> Run:
@@ -20,8 +22,8 @@ def simulate_discrete(scenario: Scenario) -> Run:
     core = scenario.core()
     fixed = scenario.formation_gains().adjacency
     due = scenario.displacements()
-    run = Run.allocate(steps + 1, n)
-    q = scenario.initial_states.copy()
+    run = Run.allocate(steps + 1, n, core.state_width, scenario.safety is not None)
+    q = scenario.initial_full_states.copy()  # (N, W): the poses, and phi or (v, omega) if the plants have them
     previous: BoolArray | None = None
     des = core.desired(np.arange(steps + 1) * dt)  # the reference over the whole grid, in one call
     for k in range(steps + 1):
@@ -29,7 +31,8 @@ def simulate_discrete(scenario: Scenario) -> Run:
         adjacency = at_tick_boundary(t, q, due.get(k, []), scenario.graph, fixed, previous, run.events)
         previous = adjacency
         obs = core.observe(t, q, des, k)
-        cmd = core.act(obs, core.all_visible(obs, adjacency), dt)
+        cmd = act_all(core, obs, adjacency, dt)
         run.record(k, obs, cmd, adjacency)
         q = cmd.q_next
+    run.finish()
     return run

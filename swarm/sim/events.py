@@ -44,12 +44,13 @@ def _guard(a: int, b: int, level: float, sign: float) -> Guard:
     return g
 
 
-def guards(adjacency: BoolArray, graph: RangeGraph) -> tuple[list[Guard], list[tuple[int, int]]]:
-    """One guard per pair i < j for the graph in force (states x = (x_1, y_1, theta_1, ...))."""
+def guards(adjacency: BoolArray, graph: RangeGraph, width: int = 3) -> tuple[list[Guard], list[tuple[int, int]]]:
+    """One guard per pair i < j for the graph in force (states x = (x_1, y_1, theta_1, ...), `width`
+    values per robot)."""
     n = adjacency.shape[0]
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     kept, absent = (graph.radius_m + graph.hysteresis_m, -1.0), (graph.radius_m, 1.0)
-    return [_guard(3 * i, 3 * j, *(kept if adjacency[i, j] else absent)) for i, j in pairs], pairs
+    return [_guard(width * i, width * j, *(kept if adjacency[i, j] else absent)) for i, j in pairs], pairs
 
 
 def integrate(
@@ -60,8 +61,10 @@ def integrate(
     graph: RangeGraph | None,
     grid: NDArray[np.floating[Any]],
     events: list[dict[str, object]],
+    width: int = 3,
 ) -> tuple[list[Sample], FloatArray, BoolArray]:
-    """Integrate x' = rhs(t, x, adjacency) over span, toggling range edges where they switch.
+    """Integrate x' = rhs(t, x, adjacency) over span, toggling range edges where they switch
+    (`width` state values per robot, the position first).
 
     Returns the samples (t, x, adjacency in force) at the times of `grid` inside span and at its
     end, the state at the end and the graph in force there; switches are appended to `events`.
@@ -69,7 +72,7 @@ def integrate(
     ta, tb = span
     samples: list[Sample] = []
     while True:
-        g, pairs = guards(adjacency, graph) if graph is not None else ([], [])
+        g, pairs = guards(adjacency, graph, width) if graph is not None else ([], [])
         t_eval = [*grid[(grid > ta) & (grid < tb - 1e-12)], tb]
         sol = solve_ivp(
             rhs, (ta, tb), x, method="DOP853", t_eval=t_eval, rtol=RTOL, atol=ATOL, args=(adjacency,), events=g or None
@@ -88,24 +91,31 @@ def integrate(
         for k in toggled:
             i, j = pairs[k]
             new[i, j] = new[j, i] = not adjacency[i, j]
-        _refuse_chattering(rhs, t_e, x, new, [pairs[k] for k in toggled], graph)  # type: ignore[arg-type]
+        _refuse_chattering(rhs, t_e, x, new, [pairs[k] for k in toggled], graph, width)  # type: ignore[arg-type]
         events.extend(edge_events(t_e, adjacency, new))
         adjacency, ta = new, t_e
 
 
 def _refuse_chattering(
-    rhs: Rhs, t: float, x: FloatArray, adjacency: BoolArray, toggled: list[tuple[int, int]], graph: RangeGraph
+    rhs: Rhs,
+    t: float,
+    x: FloatArray,
+    adjacency: BoolArray,
+    toggled: list[tuple[int, int]],
+    graph: RangeGraph,
+    width: int = 3,
 ) -> None:
     """A toggled edge whose new guard starts at 0 and falls (possible with h = 0 only) would switch
     back at once, and again: a sliding mode that no sequence of switches resolves."""
+    w = width
     for i, j in toggled:
-        dx = x[3 * i : 3 * i + 2] - x[3 * j : 3 * j + 2]
+        dx = x[w * i : w * i + 2] - x[w * j : w * j + 2]
         d = math.hypot(*dx)
         margin = graph.radius_m + graph.hysteresis_m - d if adjacency[i, j] else d - graph.radius_m
         if margin > 1e-12:
             continue
         rate = rhs(t, x, adjacency)
-        d_rate = float(np.dot(dx, rate[3 * i : 3 * i + 2] - rate[3 * j : 3 * j + 2])) / d
+        d_rate = float(np.dot(dx, rate[w * i : w * i + 2] - rate[w * j : w * j + 2])) / d
         if (-d_rate if adjacency[i, j] else d_rate) < 0:
             raise RuntimeError(
                 f"the range graph chatters: edge ({i + 1}, {j + 1}) would switch back at once at t = {t:.9g} s "

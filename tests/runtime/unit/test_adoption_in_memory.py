@@ -24,6 +24,7 @@ from swarm.runtime.bus import MemoryBus, MemoryNetwork, Sample
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, Decoder, Event
 from swarm.runtime.recovery import recover
+from swarm.runtime.robots import LOG_REALTIME_S
 from swarm.runtime.supervisor import Supervisor
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
@@ -144,11 +145,12 @@ def test_a_new_supervisor_adopts_the_formation_of_one_that_died(tmp_path: Path) 
     assert sorted(a for e in lost for a in e.agents) == list(range(1, N + 1)) and not listener.of("robots-halted")
     assert all(not node.halted and node.run_id == adopted.detail["run"] for node in nodes)
     # The recording: segment 1 (replayed from the dead supervisor's stream), then segment 2; what
-    # is missing is at most the dead one's last flush interval and the time before the adoption.
+    # is missing is at most the agents' last log interval, the dead one's last flush interval and the time
+    # before the adoption.
     assert (tmp_path / "stream" / "segment-1.msgpack").exists() and (tmp_path / "stream" / "segment-2.msgpack").exists()
     recorded = recorded_ticks(tmp_path)
     missing = sorted({k for _, k in listener.published() - recorded})
-    lost_from, lost_to = KILL_AT_S - FLUSH_S - SLACK_S, rt["adopted_at_t"]
+    lost_from, lost_to = KILL_AT_S - FLUSH_S - LOG_REALTIME_S - SLACK_S, rt["adopted_at_t"]
     assert all(lost_from <= k * SCENARIO.dt_s <= lost_to for k in missing), (missing, lost_from, lost_to)
     assert max(k for _, k in recorded) * SCENARIO.dt_s >= lost_to + 0.5  # and segment 2 goes on to the end
     [gap] = rt["unsupervised"]  # and the summary says which stretch nobody recorded

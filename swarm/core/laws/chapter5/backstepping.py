@@ -148,14 +148,22 @@ def speed_law(x: CarLikeInputs, g: CarLikeGains) -> FloatArray:
     return x.v_d + g.chi(eta)
 
 
+def world_error_rate(theta: ArrayLike, theta_e: ArrayLike, v_d: ArrayLike, v: ArrayLike) -> FloatArray:
+    """e_i' = p_i^d' - v_i (cos theta_i, sin theta_i), world frame (B, 2), of any unicycle-like robot
+    (kinematic unicycle or car-like) driving at v_i: p_i^d' = v_i^d (cos theta_i^d, sin theta_i^d)
+    with theta_i^d = theta_i + theta_i^e (also for a reversing v_i^d < 0 with its flipped theta_i^d)."""
+    theta, theta_e = np.asarray(theta, dtype=float), np.asarray(theta_e, dtype=float)
+    v_d, v = np.asarray(v_d, dtype=float), np.asarray(v, dtype=float)
+    th_d = theta + theta_e
+    return np.stack((v_d * np.cos(th_d) - v * np.cos(theta), v_d * np.sin(th_d) - v * np.sin(theta)), axis=-1)
+
+
 def error_rate(x: CarLikeInputs, v: ArrayLike) -> FloatArray:
     """e_i' = p_i^d' - v_i (cos theta_i, sin theta_i), world frame (B, 2): what robot i publishes.
 
     p_i^d' = v_i^d (cos theta_i^d, sin theta_i^d) with theta_i^d = theta_i + theta_i^e.
     """
-    v = np.asarray(v, dtype=float)
-    th_d = x.theta + x.theta_e
-    return np.stack((x.v_d * np.cos(th_d) - v * np.cos(x.theta), x.v_d * np.sin(th_d) - v * np.sin(x.theta)), axis=-1)
+    return world_error_rate(x.theta, x.theta_e, x.v_d, v)
 
 
 def virtual_control(x: CarLikeInputs, g: CarLikeGains) -> FloatArray:
@@ -264,4 +272,5 @@ __all__ = [
     "steering_law",
     "tracking_coordination",
     "virtual_control",
+    "world_error_rate",
 ]
