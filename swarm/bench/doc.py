@@ -17,7 +17,7 @@ COMMANDS = {
     "baseline": "swarm bench baseline --json docs/results/bench-baseline.json",
     "latency": "swarm bench latency --json docs/results/bench-latency.json",
     "scale": (
-        "swarm bench scale --n 3 6 12 24 36 48 --rates 50 20 --duration 15 --allow tight-4.49 "
+        "swarm bench scale --n 12 24 36 --rates 50 --duration 15 --allow tight-4.49 "
         "--json docs/results/bench-scale.json"
     ),
     "scale-cells": (
@@ -46,7 +46,38 @@ COMMANDS = {
 
 
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
-TARGET_LIMITS: dict[str, str] = {}
+TARGET_LIMITS: dict[str, str] = {
+    "agents per process": (
+        "8 hosts of 125 and the supervisor on 2 cores: a host spends ~3-5 ms of Python per tick on its own "
+        "robots (`host` row) plus ~10 µs per state heard from its cells (~225 per tick), and the supervisor "
+        "takes in 20 000 states/s (in 0.25 s logs); 250 robots hold 20 Hz with 0 % misses, 500 with 12 %"
+    ),
+    "agents per process, 50 Hz": "the same per-robot Python 2.5 times as often: 100 robots already miss 23 %",
+    "one process per agent": (
+        "each agent process takes ~13 % of a core at 50 Hz (2.7 ms per 20 ms tick): the one-robot tick is "
+        "~0.4 ms, the rest wake-ups, Zenoh's threads and the kernel; 12 processes fill 2 cores (4.6 % misses)"
+    ),
+    "per-robot cost in a host": (
+        "per robot: one encoded 29-field AgentState and its publication, the in-memory bus's key matching "
+        "(~5 µs), the peer table and neighbour choice; the vectorised core is a few µs of it"
+    ),
+    "exchange latency": (
+        "12 processes wake at the same t_k on 2 cores: a state waits for its receiver's turn on a core (and "
+        "its GIL); the raw ping-pong runs 2 processes"
+    ),
+    "lockstep thesis-6.4": (
+        "12 processes: each wakes every tick for its neighbours' states (~1 ms of CPU per process per tick); "
+        "one host: the Python of 12 robots per tick (encode, put, decode 12 states, the core, the wait)"
+    ),
+    "lockstep, 1000 agents": (
+        "each host decodes its region's and border's states and computes the robots' reach sets in Python "
+        "every tick (8.5 s per tick before the windows and the reach fix)"
+    ),
+    "fast real time": (
+        "3 processes at 500 Hz must finish a tick (~0.4 ms of Python plus wake-ups) within 2 ms beside the "
+        "supervisor: 333 Hz misses 7 %, 500 Hz 47 %"
+    ),
+}
 
 LIMITS = """## What limits scale here
 
@@ -62,8 +93,9 @@ LIMITS = """## What limits scale here
 - **Processes.** One process per agent costs ~65 MiB and a scheduler wake-up per message on 2
   cores; `swarm host` shares the interpreter (states then wait in a Zenoh queue until the tick:
   no Python per message until then).
-- **Lockstep** is a barrier per tick across all processes: its wall time per tick is the slowest
-  process's tick plus the round trips of the Tick and the states.
+- **Lockstep** has no barrier through the supervisor any more (it grants windows of 256 ticks and
+  records from the agents' logs): a tick's wall time is the chain of neighbours' ticks, each a
+  wake-up of its process for the states it waits on.
 
 Profiles were taken with py-spy (`pip install -e '.[profile]'`, then
 `py-spy record --gil -d 6 -f raw -o prof.txt -p PID` on a `swarm host` process of
@@ -230,10 +262,12 @@ def render(results: Path) -> str:
         best_cells = cells["largest_n_under_1pct_misses"]["20.0"] or "none of the sizes tried"
         body = (
             "The lattice demo (`demo-lattice`: 0.5 m spacing, range 0.6 m, up to 8 neighbours) in `swarm host` "
-            "processes of 25 agents, cells of 1 m: each agent hears its 9 cells only.\n\n"
+            f"processes of {cells['settings']['per_host']} agents (robots that start near each other share a "
+            "host), cells of 1 m: each agent hears its 9 cells only. `failed`: the supervisor's verdict was not "
+            "`completed` (it could not take in every state).\n\n"
             + table(annotate(cells["points"]), cols)
-            + f"\n\nLargest N with < 1 % misses: {best_cells} "
-            "(one host of 25 agents with flat keys holds 20 Hz with 0 % misses, table below)." + ratios(cells)
+            + f"\n\nLargest N with < 1 % misses: {best_cells}."
+            + ratios(cells)
         )
         out.append(section("Scale with hosts and partitioned keys (realtime, 20 Hz)", "scale-cells", body))
     else:
@@ -262,7 +296,13 @@ def render(results: Path) -> str:
         body = (
             f"`{d['scenario']}` (12 robots, dt {d['dt_s'] * 1e3:g} ms, below its sampled-stability limit of about "
             f"1.2 ms), {d['duration_s']:g} s of mission time, measured in the same invocation. Start-up excluded. "
-            "`--duration 60` runs the whole scenario (about 22 min at these rates).\n\n"
+            "`--whole` also times the whole 60 s run in one host, end to end (start-up and writing included)."
+            + (
+                f" It took {d['whole_run_one_host']['command_wall_s']:g} s ({d['whole_run_one_host']['ticks']} ticks)."
+                if d.get("whole_run_one_host")
+                else ""
+            )
+            + "\n\n"
             + table(rows, ["run", "processes", "agents_per_process", "sim_s_per_wall_s", "wall_ms_per_tick", "ticks"])
             + ratios(d)
         )
