@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.common import add_flags, add_zenoh_flags, on_stop_signals, prepare_out, run_node, zenoh_conf
+from swarm.exceptions import ScenarioError
+from swarm.runtime.formation import runtime_refusal
 from swarm.runtime.outcome import exit_code
 from swarm.runtime.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus
 from swarm.settings import Settings
@@ -29,6 +31,8 @@ async def node(settings: Settings) -> int:
     s = settings.run_scenario()
     period = settings.period_s(s)
     violations = settings.violations(s, period)  # refuses before opening a session
+    if why := runtime_refusal(s):
+        raise ScenarioError(why)
     out = settings.out or Path("runs") / s.formation
     # A directory holding a run is not refused: this supervisor may adopt that run and continue it.
     prepare_out(out, force=True)

@@ -11,7 +11,8 @@ from typing import Any
 
 from agents.common import add_flags, add_zenoh_flags, prepare_out, settings_from, zenoh_conf
 from swarm.cli.offline import table
-from swarm.exceptions import SwarmError
+from swarm.exceptions import ScenarioError, SwarmError
+from swarm.runtime.formation import runtime_refusal
 from swarm.settings import Settings, flag_of
 
 #: Settings a launch hands on to its children when they were set (by a flag or SWARM_*), since the
@@ -80,6 +81,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if not settings.force:
         check_resources(plan)  # refuse here, before any process starts (and before the conditions' sampling)
     settings.violations(s, period)
+    if why := runtime_refusal(s):
+        raise ScenarioError(why)
     # The default directory is the latest run of this scenario and mode: replaced, and said so.
     prepare_out(out, force=settings.force or default_out)
     replaced = clear_run(out)

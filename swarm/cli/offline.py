@@ -39,14 +39,18 @@ def table(summary: dict[str, Any]) -> str:
         sat = summary["saturation"]
         holds = {k: v for k, v in sat.items() if k.endswith("_holds")}
         rows.append(("saturation bounds hold", ", ".join(f"{k[:-6]}: {v}" for k, v in holds.items())))
-        rows.append(
-            (
-                "bounds needed (v, w)",
-                f"{sat.get('4.48_needed_v_bar', sat.get('4.63_needed_v_bar'))}, "
-                f"printed {sat.get('4.49_needed_omega_bar', sat.get('4.64_needed_omega_bar'))}, "
-                f"tight {sat['tight_needed_omega_bar']}",
+        if "tight_needed_omega_bar" in sat:  # the Chapter 4 saturated laws' (4.48)/(4.49) and the tight bound
+            rows.append(
+                (
+                    "bounds needed (v, w)",
+                    f"{sat.get('4.48_needed_v_bar', sat.get('4.63_needed_v_bar'))}, "
+                    f"printed {sat.get('4.49_needed_omega_bar', sat.get('4.64_needed_omega_bar'))}, "
+                    f"tight {sat['tight_needed_omega_bar']}",
+                )
             )
-        )
+        needed = {k: v for k, v in sat.items() if k.endswith(("_bound", "_needed")) and not isinstance(v, dict)}
+        if needed and "tight_needed_omega_bar" not in sat:
+            rows.append(("bounds", ", ".join(f"{k}: {v}" for k, v in needed.items())))
     for v in summary["violations"]:
         rows.append(("allowed violation", f"[{v['condition']}] {v['message']}"))
     width = max(len(k) for k, _ in rows)

@@ -24,7 +24,7 @@ from swarm.exceptions import SwarmError
 from swarm.runtime.bus import Bus, Sample
 from swarm.runtime.clock import LocalClock, MissionClock, RealClock
 from swarm.runtime.drivers import RealtimeDriver, run_lockstep
-from swarm.runtime.formation import FormationView
+from swarm.runtime.formation import FormationView, runtime_refusal
 from swarm.runtime.inbound import Inbound
 from swarm.runtime.joining import AgentRefused, fetch_reference, refuse_duplicates
 from swarm.runtime.keys import Keys
@@ -220,6 +220,8 @@ class AgentNode:
         period = msg.period_s if msg.period_s > 0 else scenario.dt_s
         if msg.mode == "realtime" and self.options.period_s:
             period = self.options.period_s
+        if why := runtime_refusal(scenario):
+            raise AgentRefused(why)
         view = FormationView(scenario, msg.revision, period, msg.mode)
         refusal = view.stability_refusal(self.ids, self.options.allow)
         if refusal:

@@ -66,3 +66,23 @@ class FormationView:
                     f"runs it anyway"
                 )
         return None
+
+
+def runtime_refusal(scenario: Scenario) -> str | None:
+    """Why the distributed runtime cannot run this scenario yet (None: it can). It runs the laws
+    that need one exchange of states per tick on kinematic unicycles: Chapter 4's and the
+    kinematic and saturated Chapter 3 cascades (their receivers rotate e_j by the published
+    theta_j); the dynamic cascade (error rates on the wire), car-likes (a second exchange per
+    tick, swarm/core/step.py) and the [safety] filter (every robot heard) run in the simulators."""
+    core = scenario.core([0])
+    if core.state_width != 3 or getattr(core, "exchanges", 1) != 1:
+        return (
+            f"scenario {scenario.name!r}: law {scenario.law.name!r} on these plants does not run in the distributed "
+            "runtime yet (it needs the dynamic plant's error rates or a second exchange per tick): use "
+            "`swarm simulate` for it"
+        )
+    if getattr(scenario, "safety", None) is not None:
+        return (
+            f"scenario {scenario.name!r}: the [safety] filter runs in the simulators only so far: use `swarm simulate`"
+        )
+    return None

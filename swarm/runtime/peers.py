@@ -124,17 +124,19 @@ class Heard:
     theta_e: NDArray[np.float64]  # (K,)
     t: NDArray[np.float64]  # (K,)
     lists: NDArray[np.bool_]  # (K, N + 1): lists[k, i] = peer k lists robot i among its candidates
+    theta: NDArray[np.float64]  # (K,): the senders' headings (the Chapter 3 laws rotate e_j by them)
 
     @staticmethod
     def of(fresh: dict[int, AgentState], n: int) -> Heard:
         states = [fresh[j] for j in sorted(fresh)]
-        rows = np.array([(s.x, s.y, s.e_x, s.e_y, s.theta_e, s.t) for s in states], dtype=float).reshape(-1, 6)
+        rows = np.array([(s.x, s.y, s.e_x, s.e_y, s.theta_e, s.t, s.theta) for s in states], dtype=float)
+        rows = rows.reshape(-1, 7)
         lists = np.zeros((len(states), n + 1), dtype=bool)
         for k, s in enumerate(states):
             c = [i for i in s.candidates if 0 < i <= n]
             lists[k, c] = True
         ids = np.array([s.agent for s in states], dtype=np.int64)
-        return Heard(ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5], lists)
+        return Heard(ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5], lists, rows[:, 6])
 
 
 def realtime_choice(
@@ -169,5 +171,5 @@ def slots(chosen: NDArray[np.bool_], heard: Heard) -> tuple[Neighbours, list[lis
     order = np.argsort(~chosen, axis=1, kind="stable")[:, :kmax]
     used = np.take_along_axis(chosen, order, axis=1)
     index = np.where(used, heard.ids[order] - 1, -1)
-    nbrs = Neighbours(index, heard.e[order] * used[..., None], heard.theta_e[order] * used)
+    nbrs = Neighbours(index, heard.e[order] * used[..., None], heard.theta_e[order] * used, heard.theta[order] * used)
     return nbrs, [[int(j) + 1 for j in row[row >= 0]] for row in index]

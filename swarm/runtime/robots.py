@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from swarm.core.plant import SimulatedUnicycles
 from swarm.core.reference import DesiredStates
 from swarm.core.step import Neighbours, Observation
 from swarm.runtime.bus import Bus, Handle, Sample
@@ -65,7 +64,7 @@ class Robots:
             options.pose if options.pose is not None else resume.get(i, view.scenario.robots[i - 1].initial)
             for i in ids
         ]
-        self.plants = SimulatedUnicycles(start, view.limits)
+        self.plants = view.scenario.plants([i - 1 for i in ids], start)
         self.peers = peers
         self.health = Health()
         self.misses: Callable[[], int] = lambda: 0
@@ -277,7 +276,7 @@ class Robots:
     ) -> None:
         cmd = self.core.act(obs, nbrs, dt)
         v, w = (np.zeros(len(self.ids)), np.zeros(len(self.ids))) if halted else (cmd.v, cmd.omega)
-        self.plants.command(*self.view.limits.apply(v, w), dt)
+        self.plants.command(*self.view.limits.apply(v, w), dt)  # = cmd.plant_inputs() (unicycles)
         self.last_v, self.last_w, self.last_tick = v, w, k
         self.last_nbrs = nbr_ids
         deg = self.view.max_degree
@@ -336,7 +335,10 @@ class Robots:
             else:
                 ids = sorted(got)
             chosen.append([(j, got[j]) for j in ids])
-        nbrs = Neighbours.from_lists([[(j - 1, s.e_x, s.e_y, s.theta_e) for j, s in row] for row in chosen])
+        nbrs = Neighbours.from_lists(
+            [[(j - 1, s.e_x, s.e_y, s.theta_e) for j, s in row] for row in chosen],
+            theta=[[s.theta for _, s in row] for row in chosen],  # the Chapter 3 laws rotate e_j by theta_j
+        )
         self._act(tick.k, obs, nbrs, [[j for j, _ in row] for row in chosen], self.view.period_s)
 
     # realtime

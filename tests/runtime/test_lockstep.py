@@ -34,6 +34,22 @@ def test_thesis_4_3_1_lockstep_equals_discrete_first_5_s(tmp_path: Path) -> None
     assert rt["samples_missing"] == 0 and all(g == 0 for g in rt["sequence_gaps"].values())
 
 
+@pytest.mark.parametrize("name", ["thesis-6.2", "thesis-6.2-saturated"])
+def test_the_chapter_3_cascades_in_lockstep_equal_the_discrete_simulation(tmp_path: Path, name: str) -> None:
+    """(3.7) and (3.38) over real processes: each receiver rotates e_j by the sender's published theta_j."""
+    worst, summary = lockstep_vs_discrete(tmp_path, name, 2.0)
+    assert summary["law"] in ("cascade-kinematic", "cascade-saturated")
+    assert worst <= 1e-9
+
+
+def test_laws_the_runtime_does_not_run_yet_are_refused_in_one_line(tmp_path: Path) -> None:
+    for name in ("thesis-6.2-carlike", "thesis-6.2-dynamic", "thesis-6.4-crossing"):
+        proc = run_swarm("launch", name, "--mode", "lockstep", "--duration", "1", "--out", str(tmp_path / name))
+        assert proc.returncode == 2 and "does not run in the distributed runtime" in proc.stderr + proc.stdout or (
+            "simulators only" in proc.stderr + proc.stdout
+        ), proc.stderr
+
+
 @pytest.mark.slow
 def test_thesis_6_4_lockstep_equals_discrete_12_processes(tmp_path: Path) -> None:
     worst, _ = lockstep_vs_discrete(tmp_path, "thesis-6.4", 1.0)
