@@ -45,9 +45,9 @@ def test_the_chapter_3_cascades_in_lockstep_equal_the_discrete_simulation(tmp_pa
 def test_laws_the_runtime_does_not_run_yet_are_refused_in_one_line(tmp_path: Path) -> None:
     for name in ("thesis-6.2-carlike", "thesis-6.2-dynamic", "thesis-6.4-crossing"):
         proc = run_swarm("launch", name, "--mode", "lockstep", "--duration", "1", "--out", str(tmp_path / name))
-        assert proc.returncode == 2 and "does not run in the distributed runtime" in proc.stderr + proc.stdout or (
-            "simulators only" in proc.stderr + proc.stdout
-        ), proc.stderr
+        said = proc.stderr + proc.stdout
+        assert proc.returncode == 2, said
+        assert "does not run in the distributed runtime" in said or "simulators only" in said, said
 
 
 @pytest.mark.slow
