@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from swarm.io.results import read_trajectory_csv
+from swarm.runtime.robots import LOG_REALTIME_S
 
 from .netns import NamespaceNet, available
 
@@ -177,7 +178,9 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
             for t, agent, nbrs, _cell in rows
             if int(agent) in (4, 5, 6) and cut_at < float(t) < healed_at and {1, 2, 3} & {int(x) for x in nbrs.split()}
         ]
-        assert max(still_coupled, default=0.0) <= MAX_AGE_S + 0.1, max(still_coupled)
+        # The recording learns a robot's states in logs (every LOG_REALTIME_S): its last recorded state
+        # may precede the cut by up to one log interval, so the cut is known to within that.
+        assert max(still_coupled, default=0.0) <= MAX_AGE_S + LOG_REALTIME_S + 0.1, max(still_coupled)
         check_reformed(d, codes, lost={1, 2, 3})
 
 

@@ -357,11 +357,29 @@ class Forger:
             "PerturbAck": self.perturb_ack,
             "Metrics": self.metrics,
             "Event": self.event,
+            "StateLog": lambda: self.state_log(agent),
         }
         return makers[schema]()
 
+    def state_log(self, agent: int) -> dict[str, Any]:
+        """A log as the supervisor takes it: a few of the agent's states, some of them hostile."""
+        rng = self.rng
+        states = [payload(rng, self, "AgentState", agent)[1] for _ in range(rng.randrange(1, 4))]
+        return {"schema": 1, "agent": rng.choice([agent, agent, 99, -1]), "states": states}
 
-SCHEMAS = ["AgentState", "Reference", "Tick", "Clock", "Control", "Perturb", "PerturbAck", "Metrics", "Event"]
+
+SCHEMAS = [
+    "AgentState",
+    "Reference",
+    "Tick",
+    "Clock",
+    "Control",
+    "Perturb",
+    "PerturbAck",
+    "Metrics",
+    "Event",
+    "StateLog",
+]
 #: (form, weight): how a payload is made (see the module docstring).
 FORMS = [
     ("random", 12),
@@ -571,6 +589,9 @@ class Fuzzer:
         for key, schema in self.other_puts.items():
             if rng.random() < 0.35:
                 self.put(key, schema, rng.randrange(1, self.agents + 1))
+        if rng.random() < 0.35:  # what the supervisor records: the agents' logs
+            agent = rng.randrange(1, self.agents + 1)
+            self.put(rng.choice([self.k.log(agent), self.k.log(99)]), "StateLog", agent)
         if rng.random() < 0.12:
             self.query()
 

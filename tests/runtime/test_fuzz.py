@@ -195,7 +195,10 @@ def test_fuzzing_a_realtime_formation(tmp_path: Path) -> None:
     assert all(sum(counts.values()) > 0 for counts in by_agents.values()), by_agents
     assert sum(fs["runtime"]["dropped_by_supervisor"].values()) > 0, fs["runtime"]["dropped_by_supervisor"]
     # Memory stays bounded: in all, and once the first hostile traffic has been taken in.
-    assert max(growth.values()) < RSS_GROWTH_MB, growth
+    # (Against the clean run's growth over the same window: both include the processes' one-time step
+    # as the run starts, ~27 MB per agent and ~77 MB in the supervisor, measured without fuzzing.)
+    by_fuzzing = {k: round(v - clean_growth.get(k, 0.0), 1) for k, v in growth.items()}
+    assert max(by_fuzzing.values()) < RSS_GROWTH_MB, (growth, clean_growth)
     assert max(growing.values()) < GROWING_MB, growing
     # The formation completed its mission, recorded to the end, and about as well as without the fuzzing.
     assert fs["runtime"]["stopped"] == "completed", fs["runtime"]
