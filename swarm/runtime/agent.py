@@ -277,6 +277,7 @@ class AgentNode:
             self.inbound.drop(problem)
             return
         robots, period = self.robots, self.view.period_s
+        self.peers.live_by_roster(j for j in tick.alive if 1 <= j <= self.view.size and j not in self.ids)
         later: dict[int, list[tuple[int, float, float]]] = {}
         for j, agent, dx, dy in tick.later:
             later.setdefault(j, []).append((agent, dx, dy))

@@ -82,6 +82,7 @@ class Tick(msgspec.Struct, kw_only=True):
     run: str = ""
     last: int = -1  # the window's last tick; -1 (or k): this tick only
     later: list[tuple[int, int, float, float]] = []
+    alive: list[int] = []  # the agents the supervisor sees live: a peer's token may reach an agent later
 
     @property
     def final(self) -> int:

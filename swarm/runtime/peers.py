@@ -50,6 +50,7 @@ class PeerTable:
     def __init__(self) -> None:
         self.peers: dict[int, Peer] = {}
         self.alive: set[int] = set()
+        self.departed: set[int] = set()  # tokens seen going (and not back)
 
     def accept(self, s: AgentState) -> str | None:
         """File a decoded state; returns a drop reason, "repeat" for a harmless repeat, or None."""
@@ -67,10 +68,20 @@ class PeerTable:
 
     def joined(self, j: int) -> None:
         self.alive.add(j)
+        self.departed.discard(j)
 
     def left(self, j: int) -> None:
         self.alive.discard(j)
+        self.departed.add(j)
         self.peers.pop(j, None)
+
+    def live_by_roster(self, ids: Iterable[int]) -> None:
+        """Lockstep: the supervisor's live agents count as live here too, unless this node saw their
+        token go (their token may reach this node after the run started: waiting for them at tick 0
+        is what makes the barrier exact)."""
+        for j in ids:
+            if j not in self.departed:
+                self.alive.add(j)
 
     def at_tick(self, j: int, k: int) -> AgentState | None:
         peer = self.peers.get(j)

@@ -202,6 +202,7 @@ class Supervisor(SupervisorDisk):
 
     def _grant(self, k: int) -> None:
         tick = self.mission.window(k, self.window_ticks, self.revision, self.run_id)
+        tick.alive = sorted(self.roster.waiting)
         self.issued_k = tick.final
         self._put(self.keys.tick, tick)
         due = [(k, a, dx, dy) for a, dx, dy in tick.perturbations] + list(tick.later)

@@ -129,3 +129,18 @@ def test_the_batched_realtime_choice_equals_the_per_robot_rule() -> None:
             assert set(heard.ids[cand[b]].tolist()) == want
             assert ids[b] == sorted(mutual_candidates(int(i), want, others))
             assert [int(j) + 1 for j in nbrs.index[b] if j >= 0] == ids[b]
+
+
+def test_the_supervisors_roster_makes_peers_live_unless_their_token_was_seen_going() -> None:
+    """Lockstep: a peer's token may reach a node after tick 0 started; the Tick's roster counts it
+    live (so tick 0 waits for its state), but never brings back one whose token this node saw go."""
+    from swarm.runtime.peers import PeerTable
+
+    peers = PeerTable()
+    peers.joined(2)
+    peers.left(2)
+    peers.live_by_roster([2, 3])
+    assert peers.alive == {3}
+    peers.joined(2)  # back with a new token
+    peers.live_by_roster([2, 3])
+    assert peers.alive == {2, 3}
