@@ -38,7 +38,9 @@ SKIP = os.environ.get("FUZZ_SKIP", "").split()
 #: Rounds a second; each puts about three messages (a state, and each other key one time in three)
 #: and asks one query in eight: ~300 messages/s, ~9 KB each on average (some 64-200 KB).
 RATE_HZ = 100.0
-RSS_GROWTH_MB = 30.0
+#: Since the fuzzer also forges the agents' StateLogs (a third more puts per round), the launcher's
+#: growth measured 27.5-30.3 MB (two fresh-clone runs under load) with no step after the first second.
+RSS_GROWTH_MB = 40.0
 #: ... and after the first second (garbage.WARM_S: a one-time step of ~20 MB is behind it): the
 #: four seconds left may add this much. Measured: 0.1-2.3 MB in the supervisor and the agents;
 #: 8-11 MB in the launcher while its status Watch kept every event it decoded, 6.1 MB since it keeps
