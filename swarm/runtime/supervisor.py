@@ -46,6 +46,10 @@ ADOPT_WINDOW_S = 2.0
 GATHER_S = 0.5
 
 
+#: Realtime: at the mission's end, wait at most this long for the agents' last logs (they come
+#: every swarm.runtime.robots.LOG_REALTIME_S).
+TAIL_WAIT_S = 1.0
+
 #: Lockstep: ticks granted per Tick message (swarm.runtime.messages.Tick).
 WINDOW_TICKS = 256
 
@@ -300,6 +304,9 @@ class Supervisor(SupervisorDisk):
                 t = self.mission_time()
                 if self.mission.over(t):
                     self.ran_to_end = True
+                    # The agents' logs trail their states by up to LOG_REALTIME_S: take the last ones in.
+                    last = self.recorder.steps - 1
+                    await self._wait(self._recorded_to(last), TAIL_WAIT_S)
                     break
                 k_done = self.mission.completed_up_to((self.recorder.last_input_tick[a - 1] for a in self.alive), t)
                 if k_done is not None:
@@ -317,6 +324,10 @@ class Supervisor(SupervisorDisk):
             self.stop.set()
             for task in tasks:
                 task.cancel()
+
+    def _recorded_to(self, k: int) -> Callable[[], bool]:
+        """Every live agent's input of tick k is recorded."""
+        return lambda: all(self.recorder.last_input_tick[a - 1] >= k for a in self.alive)
 
     async def _housekeeping(self) -> None:
         """Every flush_s: the stream and held refusals (_flush); realtime, agents gone silent."""
