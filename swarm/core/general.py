@@ -189,7 +189,8 @@ class GeneralCore(FormationCore):
             elif law.chapter == 3:
                 v[r], omega[r], force[r], torque[r] = self._cascade(law, obs, nbrs, g, r, state)
             else:
-                v[r], omega[r] = self._carlike(law, obs, nbrs, g, r, state, steer)
+                x, cg = self._carlike_inputs(law, obs, nbrs, g, r, state, steer)
+                v[r], omega[r] = self._carlike(x, cg, steer)
         return v, omega, force, torque
 
     def _local(self, obs: Observation, nbrs: Neighbours, r: IntArray) -> LocalInputs:
@@ -227,28 +228,11 @@ class GeneralCore(FormationCore):
         force, torque = dynamic_cascade(dx, dg, self.plants.bodies(r))
         return v.copy(), w.copy(), force, torque
 
-    def _carlike(
-        self,
-        law: LawConfig,
-        obs: Observation,
-        nbrs: Neighbours,
-        g: LocalGains,
-        r: IntArray,
-        state: FloatArray,
-        steer: bool,
-    ) -> tuple[FloatArray, FloatArray]:
-        e_rate = None
-        if steer:
-            if nbrs.e_rate is None:
-                raise ValueError(
-                    f"law {law.name!r}: the steering law (5.35) needs the neighbours' error rates e_j' of the same "
-                    "instant: act_speed first, publish its e_rate, then act on nbrs.with_e_rate(...)"
-                )
-            e_rate = nbrs.e_rate[r]
-        x, cg = self._carlike_inputs(law, obs, nbrs, g, r, state, e_rate)
+    def _carlike(self, x: CarLikeInputs, cg: CarLikeGains, steer: bool) -> tuple[FloatArray, FloatArray]:
+        """(v, omega) of (5.19), (5.36) for the inputs of `_carlike_inputs`; omega NaN unless `steer`."""
         v = speed_law(x, cg)
         if not steer:
-            return v, np.full(r.size, np.nan)
+            return v, np.full(v.size, np.nan)
         v_app = np.clip(v, -self.limits.v_max_m_s, self.limits.v_max_m_s)  # what the plant will drive
         return v, steering_law(x, cg, v_app).omega
 
@@ -260,7 +244,7 @@ class GeneralCore(FormationCore):
         state = obs.state if obs.state is not None else obs.q
         for law, r in self.groups:
             if law.chapter == 5:
-                x, cg = self._carlike_inputs(law, obs, nbrs, g, r, state, None)
+                x, cg = self._carlike_inputs(law, obs, nbrs, g, r, state, steer=False)
                 v = np.clip(speed_law(x, cg), -self.limits.v_max_m_s, self.limits.v_max_m_s)
                 z[r] = backstepping_error(x, cg, v)
         return z
@@ -273,8 +257,17 @@ class GeneralCore(FormationCore):
         g: LocalGains,
         r: IntArray,
         state: FloatArray,
-        e_rate: FloatArray | None,
+        steer: bool,
     ) -> tuple[CarLikeInputs, CarLikeGains]:
+        """The car-likes' (5.19) inputs and gains; with `steer`, also the neighbours' e_j' that (5.35) needs."""
+        e_rate = None
+        if steer:
+            if nbrs.e_rate is None:
+                raise ValueError(
+                    f"law {law.name!r}: the steering law (5.35) needs the neighbours' error rates e_j' of the same "
+                    "instant: act_speed first, publish its e_rate, then act on nbrs.with_e_rate(...)"
+                )
+            e_rate = nbrs.e_rate[r]
         assert law.chi is not None and obs.dv_d is not None and obs.domega_d is not None
         x = CarLikeInputs(
             obs.q[r, 2],

@@ -153,7 +153,7 @@ def chapter5(s: Scenario, law: LawConfig, car: np.ndarray) -> list[Violation]:
 
 def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
     """The Chapter 4 robots' conditions in a formation with car-likes (`uni`: their mask)."""
-    from swarm.scenario.conditions import MIN_FEEDFORWARD_SPEED, feedforward_extremes
+    from swarm.scenario.conditions import MIN_FEEDFORWARD_SPEED, feedforward_extremes, symmetric_gains_violation
 
     g = s.formation_gains()
     adj = worst_adjacency(s)
@@ -166,16 +166,9 @@ def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
         bad = uni & np.any(g.c_e <= 0, axis=1)
         if bad.any():
             out.append(_violation("positive-gains", f"c_e must be > 0; robots {ids(bad)} have {g.c_e[bad].tolist()}"))
-    asym = adj & np.any(g.pair_sigma != np.transpose(g.pair_sigma, (1, 0, 2)), axis=2)
-    if asym.any():
-        i, j = np.argwhere(np.triu(asym))[0]
-        out.append(
-            _violation(
-                "symmetric-gains",
-                f"C_ij^sigma != C_ji^sigma on edge {i + 1}-{j + 1}: "
-                f"{g.pair_sigma[i, j].tolist()} vs {g.pair_sigma[j, i].tolist()}",
-            )
-        )
+    asym = symmetric_gains_violation(g.pair_sigma, adj)
+    if asym is not None:
+        out.append(asym)
     _, _, v_min = feedforward_extremes(s)
     slow = uni & (v_min < MIN_FEEDFORWARD_SPEED)
     if slow.any():

@@ -217,16 +217,9 @@ def _chapter4(s: Scenario) -> list[Violation]:
                     f"edges with a zero or negative gain: {_bad_edges(g.pair_sigma, edges)}",
                 )
             )
-    asym = edges & np.any(g.pair_sigma != np.transpose(g.pair_sigma, (1, 0, 2)), axis=2)
-    if asym.any():
-        i, j = np.argwhere(np.triu(asym))[0]
-        out.append(
-            Violation(
-                "symmetric-gains",
-                f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
-                f"{g.pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {g.pair_sigma[j, i].tolist()}",
-            )
-        )
+    asym = symmetric_gains_violation(g.pair_sigma, edges)
+    if asym is not None:
+        out.append(asym)
     if law.name == "angular-synchronisation":
         pt = g.pair_theta
         if np.any(pt[edges] <= 0):
@@ -270,6 +263,20 @@ def _chapter4(s: Scenario) -> list[Violation]:
 def _bad_edges(pair_sigma: FloatArray, edges: NDArray[Any]) -> str:
     bad = edges & np.any(pair_sigma <= 0, axis=2)
     return ", ".join(f"{i + 1}-{j + 1}" for i, j in np.argwhere(np.triu(bad)))
+
+
+def symmetric_gains_violation(pair_sigma: FloatArray, edges: NDArray[Any]) -> Violation | None:
+    """symmetric-gains on the first edge i < j of `edges` with C_ij^sigma != C_ji^sigma (None if there is none):
+    the Chapter 4 condition, for a whole Chapter 4 formation and for the Chapter 4 robots of a mixed one."""
+    asym = edges & np.any(pair_sigma != np.transpose(pair_sigma, (1, 0, 2)), axis=2)
+    if not asym.any():
+        return None
+    i, j = np.argwhere(np.triu(asym))[0]
+    return Violation(
+        "symmetric-gains",
+        f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
+        f"{pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {pair_sigma[j, i].tolist()}",
+    )
 
 
 def _saturation_violations(s: Scenario) -> list[Violation]:

@@ -6,6 +6,7 @@ theorems' condition checks, and the dynamic plant against a closed form in Fresn
 """
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -34,7 +35,13 @@ from swarm.core.laws.chapter3 import (
     saturated_cascade,
     saturated_input_bounds,
 )
-from swarm.core.laws.chapter3.closed_loop import ClosedLoopRun, FixedFormation, desired_start, simulate_closed_loop
+from swarm.core.laws.chapter3.closed_loop import (
+    Chapter3Law,
+    ClosedLoopRun,
+    FixedFormation,
+    desired_start,
+    simulate_closed_loop,
+)
 from swarm.core.laws.chapter3.lyapunov import (
     dynamic_heading_lyapunov,
     dynamic_tracking_lyapunov,
@@ -231,16 +238,22 @@ def assert_non_increasing(v: np.ndarray) -> None:
 DURATION_S, STEP_S = 2.0, 0.005
 
 
+def assert_lyapunov_non_increasing(
+    law: Chapter3Law, f: FixedFormation, e: np.ndarray, tracking_lyapunov: Callable[[np.ndarray], np.ndarray]
+) -> None:
+    """From errors e * (1, 1, 0) (Theta^e = 0), `tracking_lyapunov` of the errors; from e, 1/2 |Theta^e|^2."""
+    tracking = simulate_closed_loop(law, f, start_from_errors(f, e * [1, 1, 0]), DURATION_S, STEP_S)
+    assert_non_increasing(tracking_lyapunov(tracking.error))
+    heading = simulate_closed_loop(law, f, start_from_errors(f, e), DURATION_S, STEP_S)
+    assert_non_increasing(heading_lyapunov(heading.error))
+
+
 @settings(max_examples=4)
 @given(formations(), st.data())
 def test_kinematic_law_lyapunov_functions_do_not_increase(f: FixedFormation, data: st.DataObject) -> None:
     """(3.15) while Theta^e = 0 (V' = -X^T C^x X, (3.16)), and 1/2 |Theta^e|^2 for (3.18)."""
-    n = f.c.shape[0]
-    e = random_errors(data.draw, n, 1.0, 2.5)
-    tracking = simulate_closed_loop("kinematic", f, start_from_errors(f, e * [1, 1, 0]), DURATION_S, STEP_S)
-    assert_non_increasing(kinematic_tracking_lyapunov(tracking.error, f.c, f.c_pair))
-    heading = simulate_closed_loop("kinematic", f, start_from_errors(f, e), DURATION_S, STEP_S)
-    assert_non_increasing(heading_lyapunov(heading.error))
+    e = random_errors(data.draw, f.c.shape[0], 1.0, 2.5)
+    assert_lyapunov_non_increasing("kinematic", f, e, lambda x: kinematic_tracking_lyapunov(x, f.c, f.c_pair))
 
 
 @settings(max_examples=4)
@@ -273,12 +286,8 @@ def test_dynamic_law_lyapunov_functions_do_not_increase(f: FixedFormation, data:
 @given(formations(), st.data())
 def test_saturated_law_lyapunov_functions_do_not_increase(f: FixedFormation, data: st.DataObject) -> None:
     """1/2 (|X^e|^2 + |Y^e|^2) while Theta^e = 0 (proof of Thm 3.2.10, item 2), and 1/2 |Theta^e|^2 (3.48)."""
-    n = f.c.shape[0]
-    e = random_errors(data.draw, n, 5.0, 2.5)
-    tracking = simulate_closed_loop("saturated", f, start_from_errors(f, e * [1, 1, 0]), DURATION_S, STEP_S)
-    assert_non_increasing(saturated_tracking_lyapunov(tracking.error))
-    heading = simulate_closed_loop("saturated", f, start_from_errors(f, e), DURATION_S, STEP_S)
-    assert_non_increasing(heading_lyapunov(heading.error))
+    e = random_errors(data.draw, f.c.shape[0], 5.0, 2.5)
+    assert_lyapunov_non_increasing("saturated", f, e, saturated_tracking_lyapunov)
 
 
 # --- the saturated law's bounds ---------------------------------------------------------------

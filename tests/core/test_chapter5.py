@@ -457,34 +457,8 @@ def test_conditions_refuse_bad_references_and_gains_with_numbers() -> None:
     msg = check_speed_bound(ext, Saturation(kind="tanh", bound=0.02), 0.05)
     assert "robot 3 may need sup v^d + sup|chi| = 0.1009 m/s" in (msg or "")
     assert "robot 2's feedforward omega^d reaches 0.2905 rad/s" in (check_steering_rate_feedforward(ext, 1e-3) or "")
-    found = check_formation(
-        TRAJ_3_56,
-        TRIANGLE,
-        0.1,
-        30 * ok,
-        0.5 * ok,
-        0 * ok,
-        30 * adj,
-        adj,
-        Saturation(kind="atan", bound=1.0),
-        60.0,
-        [0.0, 0.0, math.pi / 2],
-    )
-    assert [cid for cid, _ in found] == ["carlike-positive-gains", "carlike-initial-steering", "carlike-chi"]
-    assert (
-        check_formation(
-            TRAJ_3_56,
-            TRIANGLE,
-            0.1,
-            30 * ok,
-            0.5 * ok,
-            0 * ok,
-            30 * adj,
-            adj,
-            Saturation(kind="atan", bound=1.0),
-            60.0,
-            [0.0, 0.0, math.pi / 2],
-            allow=("carlike-positive-gains", "carlike-initial-steering", "carlike-chi"),
-        )
-        == []
-    )
+    chi = Saturation(kind="atan", bound=1.0)
+    formation = (TRAJ_3_56, TRIANGLE, 0.1, 30 * ok, 0.5 * ok, 0 * ok, 30 * adj, adj, chi, 60.0, [0.0, 0.0, math.pi / 2])
+    refused = ("carlike-positive-gains", "carlike-initial-steering", "carlike-chi")
+    assert tuple(cid for cid, _ in check_formation(*formation)) == refused
+    assert check_formation(*formation, allow=refused) == []

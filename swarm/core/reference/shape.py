@@ -7,11 +7,10 @@ from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from swarm.core.geometry import FloatArray
-
-Vec2 = tuple[float, float]
+from swarm.core.reference.trajectory import Vec2, _Model
 
 
 @dataclass(frozen=True)
@@ -21,10 +20,6 @@ class ShapeDerivatives:
     l: FloatArray
     dl: FloatArray
     ddl: FloatArray
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ConstantShape(_Model):

@@ -31,6 +31,8 @@ class PathDerivatives:
 
 
 class _Model(BaseModel):
+    """The validated-data base of the trajectories and of the shapes (swarm.core.reference.shape)."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 

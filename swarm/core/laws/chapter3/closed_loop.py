@@ -22,28 +22,18 @@ from swarm.core.laws.chapter3.inputs import CascadeGains, CascadeInputs, error_r
 from swarm.core.laws.chapter3.kinematic import kinematic_cascade
 from swarm.core.laws.chapter3.reference_rates import desired_accelerations
 from swarm.core.laws.chapter3.saturated import saturated_cascade
+from swarm.core.laws.formation import FormationReference
 from swarm.core.laws.saturation import Saturation
 from swarm.core.plant import unicycle_rate
-from swarm.core.reference import (
-    Circle,
-    ConstantShape,
-    HeadingMode,
-    Line,
-    Piecewise,
-    Sinusoid,
-    SinusoidalShape,
-    desired_states,
-)
+from swarm.core.reference import HeadingMode, desired_states
 
 Chapter3Law = Literal["kinematic", "dynamic", "saturated"]
 
 
 @dataclass(frozen=True)
-class FixedFormation:
+class FixedFormation(FormationReference):
     """A reference, formation-wide gains c (N, 3), c_pair (N, N, 3), and what the chosen law adds."""
 
-    trajectory: Circle | Line | Sinusoid | Piecewise
-    shape: ConstantShape | SinusoidalShape
     c: FloatArray
     c_pair: FloatArray
     heading: HeadingMode = "forward"

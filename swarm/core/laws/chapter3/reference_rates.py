@@ -15,16 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from swarm.core.geometry import FloatArray, perp, rotate
-from swarm.core.reference import (
-    Circle,
-    ConstantShape,
-    HeadingMode,
-    Line,
-    Piecewise,
-    Sinusoid,
-    SinusoidalShape,
-    desired_states,
-)
+from swarm.core.reference import Circle, ConstantShape, HeadingMode, Line, Shape, Sinusoid, Trajectory, desired_states
 from swarm.core.reference.trajectory import PathDerivatives
 
 
@@ -36,7 +27,7 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.sum(a * b, axis=-1)
 
 
-def _fourth_derivative(traj: Circle | Line | Sinusoid | Piecewise, k: PathDerivatives) -> FloatArray:
+def _fourth_derivative(traj: Trajectory, k: PathDerivatives) -> FloatArray:
     """p'''' = -k^2 p'' for every path kind (see the module docstring)."""
     rate2: float | FloatArray
     if isinstance(traj, Circle):
@@ -50,7 +41,7 @@ def _fourth_derivative(traj: Circle | Line | Sinusoid | Piecewise, k: PathDeriva
     return -rate2 * k.ddp
 
 
-def _shape_third_derivative(shape: ConstantShape | SinusoidalShape, dl: FloatArray) -> FloatArray:
+def _shape_third_derivative(shape: Shape, dl: FloatArray) -> FloatArray:
     if isinstance(shape, ConstantShape):
         return np.zeros_like(dl)
     w = np.broadcast_to(np.asarray(shape.frequency_rad_s, dtype=float), (shape.size,))
@@ -58,8 +49,8 @@ def _shape_third_derivative(shape: ConstantShape | SinusoidalShape, dl: FloatArr
 
 
 def desired_accelerations(
-    trajectory: Circle | Line | Sinusoid | Piecewise,
-    shape: ConstantShape | SinusoidalShape,
+    trajectory: Trajectory,
+    shape: Shape,
     t: ArrayLike,
     heading: HeadingMode = "forward",
 ) -> tuple[FloatArray, FloatArray]:

@@ -35,17 +35,14 @@ from swarm.core.laws.chapter5.backstepping import (
     steering_law,
 )
 from swarm.core.laws.chapter5.desired import CarLikeDesiredStates, carlike_desired_states
+from swarm.core.laws.formation import FormationReference
 from swarm.core.laws.saturation import Saturation
-from swarm.core.reference.shape import ConstantShape, SinusoidalShape
-from swarm.core.reference.trajectory import Circle, Line, Piecewise, Sinusoid
 
 
 @dataclass(frozen=True)
-class CarLikeFormation:
+class CarLikeFormation(FormationReference):
     """Reference, wheelbase and gains of N car-like robots: c_e, c_theta, c_z (N,), c_pair (N, N)."""
 
-    trajectory: Circle | Line | Sinusoid | Piecewise
-    shape: ConstantShape | SinusoidalShape
     wheelbase_m: float
     c_e: FloatArray
     c_theta: FloatArray

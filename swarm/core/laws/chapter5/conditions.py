@@ -19,8 +19,7 @@ from swarm.core.geometry import FloatArray
 from swarm.core.graph import is_connected
 from swarm.core.laws.chapter5.desired import carlike_desired_states
 from swarm.core.laws.saturation import Saturation
-from swarm.core.reference.shape import ConstantShape, SinusoidalShape
-from swarm.core.reference.trajectory import Circle, Line, Piecewise, Sinusoid
+from swarm.core.reference import Shape, Trajectory
 
 BoolArray = NDArray[np.bool_]
 
@@ -42,9 +41,6 @@ CONDITIONS: dict[str, str] = {
 
 #: Below this v_i^d (m/s) the feedforward speed counts as not bounded away from zero.
 MIN_FEEDFORWARD_SPEED = 1e-3
-
-Trajectory = Circle | Line | Sinusoid | Piecewise
-Shape = ConstantShape | SinusoidalShape
 
 
 def _robots(mask: ArrayLike) -> str:
