@@ -70,7 +70,7 @@ class Neighbours:
     def from_lists(
         per_robot: Sequence[Sequence[tuple[int, float, float, float]]],
         theta: Sequence[Sequence[float]] | None = None,
-        error_rate: Sequence[Sequence[tuple[float, float, float]]] | None = None,
+        error_rate: Sequence[Sequence[Sequence[float]]] | None = None,
     ) -> Neighbours:
         """Slots from each robot's list of (0-based index, e_x, e_y, theta_e), padded to the longest;
         `theta` and `error_rate`: the same slots' theta_j and (x_j^e', y_j^e', theta_j^e')."""
@@ -87,7 +87,7 @@ class Neighbours:
         rates = None if error_rate is None else _slots(error_rate, k, 3)
         return Neighbours(index, e, th, heading, rates)
 
-    def with_e_rate(self, per_robot: Sequence[Sequence[tuple[float, float]]]) -> Neighbours:
+    def with_e_rate(self, per_robot: Sequence[Sequence[Sequence[float]]]) -> Neighbours:
         """The second exchange: each slot's e_j' (world frame, (e_rate_x, e_rate_y)), in slot order."""
         return replace(self, e_rate=_slots(per_robot, self.index.shape[1], 2))
 
@@ -112,12 +112,13 @@ class Sensed:
     ) -> Sensed:
         """Slots for robots at poses q (B, 3) from candidates xy (M, 2) (ages (M,)): those within
         radius_m of each robot's axle centre, by increasing candidate index; own[b] is robot b's own
-        index among the candidates (excluded), if it is one. Slots beyond the radius would change
-        nothing in the filter; compact slots make it cheaper."""
+        index among the candidates (excluded), -1 if it is not one of them. Slots beyond the radius
+        would change nothing in the filter; compact slots make it cheaper."""
         d = np.linalg.norm(q[:, None, :2] - xy[None, :, :], axis=-1)
         near = d <= radius_m
         if own is not None:
-            near[np.arange(q.shape[0]), own] = False
+            among = np.flatnonzero(own >= 0)
+            near[among, own[among]] = False
         k = int(near.sum(axis=1).max(initial=0))
         order = np.argsort(~near, axis=1, kind="stable")[:, :k]  # the near ones first, by index
         mask = np.take_along_axis(near, order, axis=1)

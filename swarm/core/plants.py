@@ -149,6 +149,21 @@ def rate(rows: PlantRows, state: FloatArray, u1: FloatArray, u2: FloatArray) -> 
     return out
 
 
+def halt_inputs(rows: PlantRows | None, state: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Inputs that stop every robot within dt: zero (v, omega) / (v, steering rate) for the
+    kinematic plants; for dynamic unicycles the force and torque that bring (v, omega) to zero at
+    the end of the period (under (3.21) a held F changes v by F dt / m)."""
+    b = state.shape[0]
+    if rows is None or not rows.dynamic.any():
+        return np.zeros(b), np.zeros(b)
+    return -rows.mass_kg * state[:, 3] / dt, -rows.inertia_kg_m2 * state[:, 4] / dt
+
+
+def _ragged(states: Sequence[object]) -> bool:
+    """Rows of different lengths (x, y, theta for one robot, x, y, theta, phi for another)."""
+    return len({len(r) for r in states if isinstance(r, list | tuple)}) > 1
+
+
 class SimulatedPlants:
     """B robots of any plants behind the Plant protocol (swarm.core.plant): pose, state, command, displace.
 
@@ -160,7 +175,10 @@ class SimulatedPlants:
 
     def __init__(self, rows: PlantRows, states: ArrayLike, limits: ActuatorLimits = _NO_LIMITS) -> None:
         self.rows = rows
-        self._s = rows.full_state(np.atleast_2d(np.asarray(states, dtype=float)))
+        if isinstance(states, list | tuple) and _ragged(states):  # a mixed batch's initial states
+            self._s = rows.full_state([list(map(float, r)) for r in states])
+        else:
+            self._s = rows.full_state(np.atleast_2d(np.asarray(states, dtype=float)))
         car = rows.carlike
         if car.any() and np.any(np.abs(self._s[car, 3]) > rows.phi_max_rad[car]):
             raise ValueError(
@@ -193,4 +211,4 @@ class SimulatedPlants:
         self._s[b, 1] += dy
 
 
-__all__ = ["CARLIKE", "DYNAMIC", "UNICYCLE", "PlantRows", "PlantStep", "SimulatedPlants", "rate", "step"]
+__all__ = ["CARLIKE", "DYNAMIC", "UNICYCLE", "PlantRows", "PlantStep", "SimulatedPlants", "halt_inputs", "rate", "step"]

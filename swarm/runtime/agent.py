@@ -293,7 +293,12 @@ class AgentNode:
                 await self._await_peers(step)
             if self.stop.is_set():
                 break
-            robots.finish_lockstep(step, obs)
+            choice = robots.choose_lockstep(step, obs)
+            if robots.two_exchanges and robots.missing_at(step):  # the neighbours' e_j' (swarm/core/step.py)
+                await self._await_peers(step)
+                if self.stop.is_set():
+                    break
+            robots.act_lockstep(step, obs, choice)
             robots.flush_log(due_only=True)
         robots.flush_log()
 

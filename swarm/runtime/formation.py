@@ -10,6 +10,7 @@ import numpy as np
 from swarm.core.gains import FormationGains
 from swarm.scenario import RangeGraph, Scenario
 from swarm.scenario.conditions import robot_stability_limit, stability_limit
+from swarm.scenario.plants import chapter4_only
 
 
 @dataclass
@@ -27,6 +28,7 @@ class FormationView:
         self.cell_m = self.range.cell_m if self.range is not None else None
         self.max_degree = self.range.max_degree if self.range is not None else None
         self.limits = self.scenario.limits.actuator_limits()
+        self.safety = self.scenario.safety  # the [safety] filter's parameters, or None
         self._potential: dict[int, frozenset[int]] = {}
 
     @property
@@ -54,6 +56,15 @@ class FormationView:
         allowed = {*allow, *self.scenario.allow_violations}
         if "sampled-stability" in allowed or "all" in allowed:
             return None
+        if not chapter4_only(self.scenario):  # the per-robot rows are Chapter 4's: the formation's estimate
+            lim = stability_limit(self.scenario)
+            if self.period_s >= lim.dt_max_s:
+                return (
+                    f"agents {ids}: law {self.scenario.law.name} is unstable at a {self.period_s * 1e3:.3g} ms period: "
+                    f"the formation's sampled-data estimate is {lim.dt_max_s * 1e3:.3g} ms. Use a shorter period "
+                    f"(--dt) or gains that fit the rate; --allow sampled-stability runs it anyway"
+                )
+            return None
         for i in ids:
             lim, count = robot_stability_limit(self.scenario, self.gains, i - 1, self.max_degree)
             if self.period_s >= lim.dt_max_s:
@@ -69,20 +80,16 @@ class FormationView:
 
 
 def runtime_refusal(scenario: Scenario) -> str | None:
-    """Why the distributed runtime cannot run this scenario yet (None: it can). It runs the laws
-    that need one exchange of states per tick on kinematic unicycles: Chapter 4's and the
-    kinematic and saturated Chapter 3 cascades (their receivers rotate e_j by the published
-    theta_j); the dynamic cascade (error rates on the wire), car-likes (a second exchange per
-    tick, swarm/core/step.py) and the [safety] filter (every robot heard) run in the simulators."""
-    core = scenario.core([0])
-    if core.state_width != 3 or getattr(core, "exchanges", 1) != 1:
+    """Why the distributed runtime cannot run this scenario (None: it can). Every law and plant
+    runs (swarm/core/step.py says what each needs on the wire); the [safety] filter senses the
+    robots within its radius, and with partitioned keys a robot hears only the cells around its
+    own, so that radius must fit in one cell."""
+    safety, graph = scenario.safety, scenario.graph
+    cell_m = graph.cell_m if isinstance(graph, RangeGraph) else None
+    if safety is not None and cell_m is not None and safety.sensing_radius_m > cell_m:
         return (
-            f"scenario {scenario.name!r}: law {scenario.law.name!r} on these plants does not run in the distributed "
-            "runtime yet (it needs the dynamic plant's error rates or a second exchange per tick): use "
-            "`swarm simulate` for it"
-        )
-    if getattr(scenario, "safety", None) is not None:
-        return (
-            f"scenario {scenario.name!r}: the [safety] filter runs in the simulators only so far: use `swarm simulate`"
+            f"scenario {scenario.name!r}: the [safety] filter's sensing radius {safety.sensing_radius_m:g} m exceeds "
+            f"graph.cell_m = {cell_m:g} m: a robot hears only the cells around its own. Take cell_m >= "
+            f"{safety.sensing_radius_m:g} m (or a smaller sensing_radius_m)"
         )
     return None

@@ -48,6 +48,15 @@ class AgentState(msgspec.Struct, kw_only=True):
     nbr_age_p99_s: float = 0.0
     degree_exceeded: int = 0  # ticks with more neighbours than the range graph's max_degree
     cell: list[int] | None = None  # partitioned key space: the cell it puts on and listens around
+    # Beyond the Chapter 4 laws on unicycles (swarm/core/step.py says who needs what; defaults
+    # keep older senders decodable):
+    extra: list[float] = []  # the plant state beyond the pose at t: [phi] car-like, [v, omega] dynamic
+    error_rate: list[float] = []  # cascade-dynamic: robot-frame error rates (3.6) at t, 3 floats
+    e_rate: list[float] = []  # formations with car-likes: world-frame error rate e_i' at t, 2 floats
+    stage: int = 0  # 1: the second exchange of tick `tick` (lockstep, car-likes), e_rate set
+    input_applied: list[float] = []  # [v, omega] the safety filter let through (empty: v, omega limited)
+    safety_active: bool = False  # the safety filter changed this robot's last input
+    safety_feasible: bool = True  # ... and met every barrier
 
 
 class Reference(msgspec.Struct, kw_only=True):
@@ -153,6 +162,9 @@ class Metrics(msgspec.Struct, kw_only=True):
     dropped: dict[str, int]
     progress: float = 0.0
     mode: str = "lockstep"
+    min_distance_m: float = -1.0  # the closest pair's distance at this tick (-1: fewer than two robots)
+    min_pair: list[int] = []  # its two robot ids
+    safety_active: list[int] = []  # robots whose safety filter changed their input at this tick
 
 
 #: Lifecycle events on the events key (kind), in the order a run goes through them. The launcher,

@@ -40,6 +40,13 @@ class Peer:
                 return s
         return None
 
+    def at_stage(self, k: int, stage: int) -> AgentState | None:
+        """Its tick-k state of the given exchange or a later one (stage 1 repeats stage 0's fields)."""
+        for s in reversed(self.history):
+            if s.tick == k and s.stage >= stage:
+                return s
+        return None
+
     def before(self, k: int) -> AgentState | None:
         return next((s for s in reversed(self.history) if s.tick < k), None)
 
@@ -86,6 +93,10 @@ class PeerTable:
     def at_tick(self, j: int, k: int) -> AgentState | None:
         peer = self.peers.get(j)
         return peer.at_tick(k) if peer is not None else None
+
+    def at_stage(self, j: int, k: int, stage: int) -> AgentState | None:
+        peer = self.peers.get(j)
+        return peer.at_stage(k, stage) if peer is not None else None
 
     def fresh(self, t: float, max_age_s: float) -> dict[int, AgentState]:
         """Live peers' latest states at most max_age_s old at mission time t; long-silent peers forgotten."""
@@ -136,9 +147,13 @@ class Heard:
     t: NDArray[np.float64]  # (K,)
     lists: NDArray[np.bool_]  # (K, N + 1): lists[k, i] = peer k lists robot i among its candidates
     theta: NDArray[np.float64]  # (K,): the senders' headings (the Chapter 3 laws rotate e_j by them)
+    # With rates=True (the laws that need them, swarm/core/step.py): the senders' robot-frame error
+    # rates (K, 3) and world-frame error rates e_j' (K, 2), zero where a sender sent none.
+    error_rate: NDArray[np.float64] | None = None
+    e_rate: NDArray[np.float64] | None = None
 
     @staticmethod
-    def of(fresh: dict[int, AgentState], n: int) -> Heard:
+    def of(fresh: dict[int, AgentState], n: int, rates: bool = False) -> Heard:
         states = [fresh[j] for j in sorted(fresh)]
         rows = np.array([(s.x, s.y, s.e_x, s.e_y, s.theta_e, s.t, s.theta) for s in states], dtype=float)
         rows = rows.reshape(-1, 7)
@@ -147,7 +162,16 @@ class Heard:
             c = [i for i in s.candidates if 0 < i <= n]
             lists[k, c] = True
         ids = np.array([s.agent for s in states], dtype=np.int64)
-        return Heard(ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5], lists, rows[:, 6])
+        error_rate = e_rate = None
+        if rates:
+            error_rate = np.array([padded(s.error_rate, 3) for s in states], dtype=float).reshape(-1, 3)
+            e_rate = np.array([padded(s.e_rate, 2) for s in states], dtype=float).reshape(-1, 2)
+        return Heard(ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5], lists, rows[:, 6], error_rate, e_rate)
+
+
+def padded(values: list[float], width: int) -> list[float]:
+    """A rate field as sent, or zeros if the sender sent none (an older sender, or another law)."""
+    return values if len(values) == width else [0.0] * width
 
 
 def realtime_choice(
@@ -182,5 +206,14 @@ def slots(chosen: NDArray[np.bool_], heard: Heard) -> tuple[Neighbours, list[lis
     order = np.argsort(~chosen, axis=1, kind="stable")[:, :kmax]
     used = np.take_along_axis(chosen, order, axis=1)
     index = np.where(used, heard.ids[order] - 1, -1)
-    nbrs = Neighbours(index, heard.e[order] * used[..., None], heard.theta_e[order] * used, heard.theta[order] * used)
+    error_rate = None if heard.error_rate is None else heard.error_rate[order] * used[..., None]
+    e_rate = None if heard.e_rate is None else heard.e_rate[order] * used[..., None]
+    nbrs = Neighbours(
+        index,
+        heard.e[order] * used[..., None],
+        heard.theta_e[order] * used,
+        heard.theta[order] * used,
+        error_rate,
+        e_rate,
+    )
     return nbrs, [[int(j) + 1 for j in row[row >= 0]] for row in index]

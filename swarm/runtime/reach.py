@@ -18,13 +18,22 @@ from swarm.runtime.peers import PeerTable
 def lockstep_required(
     i: int, k: int, xy: tuple[float, float], jumps: dict[int, float], view: FormationView, peers: PeerTable
 ) -> set[int]:
-    rg = view.range
+    """With the [safety] filter also every robot that may be within its sensing radius (coupled
+    or not): the filter of tick k sees their tick-k positions, as in the simulator."""
+    rg, sensing = view.range, view.safety
     if rg is None or rg.cell_m is None:
+        if sensing is not None:
+            return peers.alive - {i}
         return set(view.potential(i) & peers.alive)
-    if k > 2:  # only robots heard in our cells lately (a few), not the whole formation
+    if sensing is not None:
+        need = {j for j in (peers.peers if k > 2 else range(1, view.size + 1)) if j in peers.alive and j != i}
+    elif k > 2:  # only robots heard in our cells lately (a few), not the whole formation
         need = {j for j in peers.peers if j in peers.alive and view.may_couple(i, j)}
     else:
         need = set(view.potential(i) & peers.alive)
+    radius = rg.radius_m + rg.hysteresis_m
+    if sensing is not None:
+        radius = max(radius, sensing.sensing_radius_m)
     mine = cells_around(cell_of(xy, rg.cell_m))
     out = set()
     for j in need:
@@ -42,7 +51,7 @@ def lockstep_required(
             known, at = (x0, y0), -1
         if at < k - 2:
             continue
-        reach = rg.radius_m + rg.hysteresis_m + 2 * view.limits.v_max_m_s * view.period_s * (k - at)
+        reach = radius + 2 * view.limits.v_max_m_s * view.period_s * (k - at)
         reach += jumps.get(j, 0.0) + jumps.get(i, 0.0)
         if math.hypot(known[0] - xy[0], known[1] - xy[1]) <= reach:
             out.add(j)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from swarm.core.geometry import wrap_angle
 from swarm.core.graph import BoolArray, connected_components, edge_events, edge_list, mutual
@@ -50,6 +51,11 @@ class Recorder:
         self.omega = np.full((t, n), np.nan)
         self.listed = np.zeros((t, n, n), dtype=bool)  # listed[k, i, j]: i used j at tick k
         self.has_input = np.zeros((t, n), dtype=bool)
+        # Inputs other than the law's (v, omega) limited: the safety filter's, a dynamic unicycle's
+        # measured velocities (AgentState.input_applied; allocated when the first arrives).
+        self.applied: np.ndarray | None = None
+        self.safety_active = np.zeros((t, n), dtype=bool) if scenario.safety is not None else None
+        self.safety_feasible = np.ones((t, n), dtype=bool) if scenario.safety is not None else None
         self.last_seq = [0] * n  # Python ints: a sequence number never overflows an array
         self.seq_gaps = [0] * n
         self.last_of_run: dict[int, AgentState] = {}  # each agent's last state of the run received
@@ -110,6 +116,12 @@ class Recorder:
             k = s.input_tick
             self.v[k, i], self.omega[k, i] = s.v, s.omega
             self.has_input[k, i] = True
+            if len(s.input_applied) == 2:
+                if self.applied is None:
+                    self.applied = np.full((self.steps, self.n, 2), np.nan)
+                self.applied[k, i] = s.input_applied
+            if self.safety_active is not None and self.safety_feasible is not None:
+                self.safety_active[k, i], self.safety_feasible[k, i] = s.safety_active, s.safety_feasible
             self.listed[k, i] = False
             for j in s.neighbours:
                 if 1 <= j <= self.n:
@@ -146,7 +158,10 @@ class Recorder:
         e, th = self.e[k, idx], self.theta_e[k, idx]
         v_val = lyapunov_on_edges(law, e, th, g.c_e[idx], a, b, c_pair) if idx.size else 0.0
         comps = len(connected_components(sub)) if idx.size else 0
+        d_min, pair = closest_pair(self.q[k, idx, :2])
         return {
+            "min_distance_m": d_min,
+            "min_pair": [int(idx[j]) + 1 for j in pair],
             "t": k * self.period_s,
             "tick": k,
             "I": i_val,
@@ -232,6 +247,9 @@ class Recorder:
             dropped=dropped,
             progress=min(1.0, k / max(1, self.steps - 1)),
             mode=mode,
+            min_distance_m=snap["min_distance_m"],
+            min_pair=snap["min_pair"],
+            safety_active=sorted(a for a, s in latest.items() if s.safety_active),
         )
 
     def to_run(self) -> tuple[Run, np.ndarray]:
@@ -248,6 +266,16 @@ class Recorder:
             adj[k] = mutual(self.listed[k])
         t = np.asarray(np.arange(last + 1) * self.period_s, dtype=np.float64)
         v_app, w_app = self.scenario.limits.actuator_limits().apply(v, w)  # agents publish what the law commanded
+        if self.applied is not None:  # ... and what the safety filter let through, where it did
+            got = forward_fill(self.applied[: last + 1])
+            has = ~np.isnan(got[..., 0])
+            v_app, w_app = np.where(has, got[..., 0], v_app), np.where(has, got[..., 1], w_app)
+        safety = {}
+        if self.safety_active is not None and self.safety_feasible is not None:
+            safety = {
+                "safety_active": self.safety_active[: last + 1].copy(),
+                "safety_feasible": self.safety_feasible[: last + 1].copy(),
+            }
         p_d = q[..., :2] + e
         theta_d = wrap_angle(q[..., 2] + th_e)
         run = Run(
@@ -263,6 +291,7 @@ class Recorder:
             omega_applied=w_app,
             adjacency=adj,
             events=list(self.events),
+            **safety,
         )
         return run, present
 
@@ -309,6 +338,17 @@ def loop_health(s: AgentState) -> dict[str, float]:
         "degree_exceeded": s.degree_exceeded,
         "ticks": s.tick + 1,
     }
+
+
+def closest_pair(xy: np.ndarray) -> tuple[float, list[int]]:
+    """The smallest distance between two of the positions xy (M, 2) and the pair's indices
+    (-1.0 and [] for fewer than two): a k-d tree, so a thousand robots cost little at 1 Hz."""
+    if xy.shape[0] < 2:
+        return -1.0, []
+    d, j = cKDTree(xy).query(xy, k=2)
+    i = int(np.argmin(d[:, 1]))
+    other = int(j[i, 1]) if int(j[i, 1]) != i else int(j[i, 0])  # two robots on one spot: either order
+    return float(d[i, 1]), sorted((i, other))
 
 
 def _chunks(ticks: int, n: int, budget: int = 4_000_000) -> list[slice]:

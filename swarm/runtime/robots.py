@@ -3,6 +3,12 @@
 The tick's data flow, for all B robots at once:
     take_state (PeerTable) -> core.observe -> neighbour choice (peers.py) -> core.act -> plant
     -> publish (one AgentState per robot, on its own key)
+
+A formation with car-likes (core.exchanges == 2, swarm/core/step.py) exchanges twice per tick in
+lockstep: after the neighbour choice each robot publishes its e_i' (core.act_speed) in a second
+state of the same tick (stage 1) and waits for its neighbours' before it steers. In realtime the
+steering uses the e_j' of the neighbours' latest states (like every other realtime datum, of the
+age they have). The [safety] filter sees every robot heard within its sensing radius.
 """
 
 from __future__ import annotations
@@ -10,10 +16,14 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from swarm.core.exchange import Commands, Sensed
+from swarm.core.geometry import FloatArray
+from swarm.core.plants import halt_inputs
 from swarm.core.reference import DesiredStates
 from swarm.core.step import Neighbours, Observation
 from swarm.runtime.bus import Bus, Handle, Sample
@@ -25,7 +35,7 @@ from swarm.runtime.health import Health
 from swarm.runtime.inbound import Inbound
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, StateLog, Tick, encode
-from swarm.runtime.peers import Heard, PeerTable, in_range, realtime_choice, slots
+from swarm.runtime.peers import Heard, PeerTable, in_range, padded, realtime_choice, slots
 from swarm.runtime.perturbations import Perturbations
 from swarm.runtime.reach import lockstep_required
 from swarm.runtime.states import robot_state
@@ -71,12 +81,17 @@ class Robots:
         b = len(ids)
         self.seq = 0
         self.last_v, self.last_w = np.zeros(b), np.zeros(b)
+        self.last_u: tuple[FloatArray, FloatArray] = (np.zeros(b), np.zeros(b))  # what the plants took
+        self.last_applied: list[list[float]] = [[] for _ in ids]  # AgentState.applied of each robot
+        self.last_safety: tuple[np.ndarray, np.ndarray] | None = None  # (active, feasible) of the last input
+        self.e_rate: FloatArray | None = None  # (B, 2) e_i' of the tick (formations with car-likes)
+        self.halted = False
         self.last_tick = -1
         self.last_nbrs: list[list[int]] = [[] for _ in ids]
         self.candidates: list[set[int]] = [set() for _ in ids]
         self.nbr_age_max = np.zeros(b)
         self.perturbations = Perturbations(keys, inbound, options.max_perturbation_m)
-        self.waiting: tuple[int, set[int]] | None = None  # lockstep: (tick, ids still missing)
+        self.waiting: tuple[int, int, set[int]] | None = None  # lockstep: (tick, stage, ids still missing)
         self.current_k = -1
         self.arrived: Callable[[], None] = lambda: None
         self._handles: list[Handle] = []
@@ -96,6 +111,9 @@ class Robots:
     def retune(self, view: FormationView) -> None:
         self.view = view
         self.core = view.scenario.core([i - 1 for i in self.ids])
+        self.two_exchanges = self.core.exchanges == 2
+        self._rates = self.two_exchanges or self.core.state_width == 5  # e_j' or error rates on the wire
+        self._plant_rows = getattr(self.core, "plants", None)
         self._own = np.array(self.ids, dtype=np.int64)
         self._may = np.zeros((len(self.ids), view.size + 1), dtype=bool)  # by id: who each may couple with
         for b, i in enumerate(self.ids):
@@ -149,7 +167,7 @@ class Robots:
         with N^2); a range graph's every state."""
         if self._subscribe is None or self.view.cell_m is not None:
             return
-        if self.view.range is not None:
+        if self.view.range is not None or self.view.safety is not None:  # the filter senses every robot
             want = {self.keys.all_states}
         else:
             peers = set().union(*(self.view.potential(i) for i in self.ids))
@@ -177,9 +195,9 @@ class Robots:
 
     def peer_left(self, j: int) -> None:
         """A peer's token went: it is not waited for any more."""
-        if self.waiting is not None and j in self.waiting[1]:
-            self.waiting[1].discard(j)
-            if not self.waiting[1]:
+        if self.waiting is not None and j in self.waiting[2]:
+            self.waiting[2].discard(j)
+            if not self.waiting[2]:
                 self.arrived()
 
     def take_state(self, key: str, payload: bytes, received_at: float | None) -> None:
@@ -212,9 +230,9 @@ class Robots:
     def _arrival(self, msg: AgentState) -> None:
         """Lockstep: cross the sender off the tick's missing set."""
         w = self.waiting
-        if w is not None and msg.tick == w[0] and msg.agent in w[1]:
-            w[1].discard(msg.agent)
-            if not w[1]:
+        if w is not None and msg.tick == w[0] and msg.stage >= w[1] and msg.agent in w[2]:
+            w[2].discard(msg.agent)
+            if not w[2]:
                 self.arrived()
 
     def _drain(self) -> None:
@@ -234,18 +252,21 @@ class Robots:
     def _perturb(self, t: float, k: int, scheduled: list[tuple[int, float, float]]) -> None:
         self.perturbations.apply_due(t, k, scheduled, self.plants, self.index)
 
-    def _publish(self, k: int, t: float, obs: Observation) -> None:
+    def _publish(self, k: int, t: float, obs: Observation, stage: int = 0) -> None:
+        """Each robot's tick-k state; stage 1: the second exchange's (with e_i'), not logged."""
         figures = self.health.figures(self.mission.local_now())
         sent_at = self.mission.now() if self.mission.ready else 0.0
         cells = self._own_cells(obs.q) if self.view.cell_m is not None else None
-        if cells is not None and self._cells is not None:
+        if cells is not None and self._cells is not None and stage == 0:
             self._cells.follow(cells)
         dropped = dict(self.inbound.dropped)
         for b, i in enumerate(self.ids):
             self.seq += 1
             msg = robot_state(self, b, i, k, t, obs, figures, sent_at, dropped, cells[b] if cells is not None else None)
+            if stage:
+                msg.stage = stage
             payload = encode(msg)
-            if self._log_pubs:
+            if self._log_pubs and stage == 0:
                 self._logs[b].append(payload)
             pub = self._pubs[b]
             if cells is None:
@@ -255,7 +276,7 @@ class Robots:
 
     def hello(self) -> None:
         """State at tick -1: ready for tick 0."""
-        self._publish(-1, 0.0, self.core.observe(0.0, self.plants.pose))
+        self._publish(-1, 0.0, self.core.observe(0.0, self.plants.state))
         self.flush_log()
 
     def flush_log(self, due_only: bool = False) -> None:
@@ -272,12 +293,27 @@ class Robots:
             self._logs[b] = []
 
     def _act(
-        self, k: int, obs: Observation, nbrs: Neighbours, nbr_ids: list[list[int]], dt: float, halted: bool = False
+        self,
+        k: int,
+        obs: Observation,
+        nbrs: Neighbours,
+        nbr_ids: list[list[int]],
+        dt: float,
+        halted: bool = False,
+        sensed: Sensed | None = None,
     ) -> None:
-        cmd = self.core.act(obs, nbrs, dt)
-        v, w = (np.zeros(len(self.ids)), np.zeros(len(self.ids))) if halted else (cmd.v, cmd.omega)
-        self.plants.command(*self.view.limits.apply(v, w), dt)  # = cmd.plant_inputs() (unicycles)
-        self.last_v, self.last_w, self.last_tick = v, w, k
+        cmd = self.core.act(obs, nbrs, dt, sensed)
+        b = len(self.ids)
+        self.halted = halted
+        if halted:
+            v, w = np.zeros(b), np.zeros(b)
+            u = halt_inputs(self._plant_rows, obs.state if obs.state is not None else obs.q, dt)
+        else:
+            v, w = cmd.v, cmd.omega
+            u = cmd.plant_inputs()  # limited (and filtered); (F, tau) for dynamic unicycles
+        self.plants.command(*u, dt)
+        self.last_v, self.last_w, self.last_tick, self.last_u = v, w, k, u
+        self._note_applied(cmd, halted)
         self.last_nbrs = nbr_ids
         deg = self.view.max_degree
         if deg is not None:
@@ -291,10 +327,26 @@ class Robots:
                 )
             self.health.degree_exceeded += over
 
+    def _note_applied(self, cmd: Commands, halted: bool) -> None:
+        """What the state messages report besides the law's (v, omega): the inputs the safety filter
+        let through (or the dynamic unicycles' measured velocities), and what the filter did."""
+        if cmd.safety is None and cmd.force is None:
+            return
+        if halted:
+            self.last_applied = [[0.0, 0.0] for _ in self.ids]
+        else:
+            self.last_applied = [[float(a), float(c)] for a, c in zip(cmd.v_applied, cmd.omega_applied, strict=True)]
+        if cmd.safety is not None:
+            self.last_safety = (cmd.safety.active, cmd.safety.feasible)
+
     def hold(self, seconds: float) -> None:
-        """The robots keep their last input (a realtime tick came whole periods late)."""
-        v, w = self.view.limits.apply(self.last_v, self.last_w)
-        self.plants.command(v, w, seconds)
+        """The robots keep their last input (a realtime tick came whole periods late); halted
+        robots keep standing (a dynamic unicycle brakes over `seconds`)."""
+        if self.halted:
+            state = self.plants.state
+            self.plants.command(*halt_inputs(self._plant_rows, state, seconds), seconds)
+            return
+        self.plants.command(*self.last_u, seconds)
 
     # lockstep
 
@@ -302,17 +354,18 @@ class Robots:
         """Perturbations due, own errors, publish the tick-k states; note whose states are awaited.
         `desired`: the desired states over a grid whose sample `sample` is tick.t (else evaluated at t)."""
         self.current_k = tick.k
+        self.e_rate = None  # this tick's e_i' follows the neighbour choice (stage 1)
         self._perturb(tick.t, tick.k, [tuple(p) for p in tick.perturbations])  # type: ignore[misc]
-        obs = self.core.observe(tick.t, self.plants.pose, desired, sample)
+        obs = self.core.observe(tick.t, self.plants.state, desired, sample)
         self._publish(tick.k, tick.t, obs)
         jumps = {a: math.hypot(dx, dy) for a, dx, dy in tick.perturbations}
         self._required = [self._required_for(b, tick.k, obs, jumps) for b in range(len(self.ids))]
         need = set().union(*self._required) & self.peers.alive
-        self.waiting = (tick.k, {j for j in need if self.peers.at_tick(j, tick.k) is None})
+        self.waiting = (tick.k, 0, {j for j in need if self.peers.at_tick(j, tick.k) is None})
         return obs
 
     def missing_at(self, tick: Tick) -> set[int]:
-        return set() if self.waiting is None else self.waiting[1]
+        return set() if self.waiting is None else self.waiting[2]
 
     def _required_for(self, b: int, k: int, obs: Observation, jumps: dict[int, float]) -> set[int]:
         """Robots whose tick-k state robot b waits for (swarm/runtime/reach.py)."""
@@ -321,12 +374,16 @@ class Robots:
             self.peers.forget_silent(k)  # only robots heard lately can matter
         return lockstep_required(self.ids[b], k, (float(obs.q[b, 0]), float(obs.q[b, 1])), jumps, self.view, self.peers)
 
-    def finish_lockstep(self, tick: Tick, obs: Observation) -> None:
-        """Choose each robot's neighbours from the tick-k states, then act over one period."""
+    def choose_lockstep(self, tick: Tick, obs: Observation) -> Choice:
+        """Each robot's neighbours from the tick-k states (and, with the safety filter, the robots it
+        senses). A two-exchange formation then publishes its e_i' and waits for the neighbours'
+        (missing_at says whose are still missing); act_lockstep finishes the tick."""
         self.waiting = None
         chosen = []
         for b in range(len(self.ids)):
             got = {j: s for j in self._required[b] & self.peers.alive if (s := self.peers.at_tick(j, tick.k))}
+            if self.view.safety is not None:  # it waited for every robot it may sense, coupled or not
+                got = {j: s for j, s in got.items() if self.view.may_couple(self.ids[b], j)}
             if self.view.range is not None:
                 rg = self.view.range
                 xy = (float(obs.q[b, 0]), float(obs.q[b, 1]))
@@ -335,11 +392,50 @@ class Robots:
             else:
                 ids = sorted(got)
             chosen.append([(j, got[j]) for j in ids])
-        nbrs = Neighbours.from_lists(
-            [[(j - 1, s.e_x, s.e_y, s.theta_e) for j, s in row] for row in chosen],
-            theta=[[s.theta for _, s in row] for row in chosen],  # the Chapter 3 laws rotate e_j by theta_j
-        )
-        self._act(tick.k, obs, nbrs, [[j for j, _ in row] for row in chosen], self.view.period_s)
+        rows = [[(j - 1, s.e_x, s.e_y, s.theta_e) for j, s in row] for row in chosen]
+        theta = [[s.theta for _, s in row] for row in chosen]  # the Chapter 3 laws rotate e_j by theta_j
+        rates = [[padded(s.error_rate, 3) for _, s in row] for row in chosen] if self._rates else None
+        nbrs = Neighbours.from_lists(rows, theta=theta, error_rate=rates)
+        sensed = self._sensed_at_tick(tick.k, obs) if self.view.safety is not None else None
+        if self.two_exchanges:
+            self.e_rate = self.core.act_speed(obs, nbrs).e_rate
+            self._publish(tick.k, tick.t, obs, stage=1)
+            need = {j for row in chosen for j, _ in row} & self.peers.alive
+            self.waiting = (tick.k, 1, {j for j in need if self.peers.at_stage(j, tick.k, 1) is None})
+        return Choice(chosen, nbrs, sensed)
+
+    def act_lockstep(self, tick: Tick, obs: Observation, choice: Choice) -> None:
+        """Act over one period on the chosen neighbours (with their e_j' if the formation exchanges twice)."""
+        self.waiting = None
+        nbrs = choice.nbrs
+        if self.two_exchanges:
+            rates = []
+            for row in choice.chosen:  # a neighbour silent since its first exchange couples with e_j' = 0
+                got = [self.peers.at_stage(j, tick.k, 1) for j, _ in row]
+                rates.append([padded(s.e_rate, 2) if s is not None else [0.0, 0.0] for s in got])
+            nbrs = nbrs.with_e_rate(rates)
+        ids = [[j for j, _ in row] for row in choice.chosen]
+        self._act(tick.k, obs, nbrs, ids, self.view.period_s, sensed=choice.sensed)
+
+    def finish_lockstep(self, tick: Tick, obs: Observation) -> None:
+        """choose_lockstep then act_lockstep, for one-exchange formations (no second wait)."""
+        self.act_lockstep(tick, obs, self.choose_lockstep(tick, obs))
+
+    def _sensed_at_tick(self, k: int, obs: Observation) -> Sensed:
+        """The tick-k positions of the robots this node waited for and of its own robots: what each
+        robot's safety filter sees (those within the sensing radius, by increasing id)."""
+        assert self.view.safety is not None
+        pos: dict[int, tuple[float, float]] = {}
+        for j in set().union(*self._required) & self.peers.alive:
+            if (s := self.peers.at_tick(j, k)) is not None:
+                pos[j] = (s.x, s.y)
+        for b, i in enumerate(self.ids):  # the very numbers it published for tick k
+            pos[i] = (float(obs.q[b, 0]), float(obs.q[b, 1]))
+        order = sorted(pos)
+        xy = np.array([pos[j] for j in order], dtype=float)
+        at = {j: n for n, j in enumerate(order)}
+        own = np.array([at[i] for i in self.ids], dtype=np.int64)
+        return Sensed.nearby(obs.q, xy, self.view.safety.sensing_radius_m, own)
 
     # realtime
 
@@ -347,10 +443,10 @@ class Robots:
         """One realtime tick; `halted`: the robots stand still (v = omega = 0) but keep publishing."""
         self.current_k = k
         self._perturb(t, k, [])
-        obs = self.core.observe(t, self.plants.pose)
+        obs = self.core.observe(t, self.plants.state)
         self._drain()
         fresh = self.peers.fresh(t, self.options.max_age_s)
-        heard = Heard.of(fresh, self.view.size)
+        heard = Heard.of(fresh, self.view.size, self._rates)
         rg = self.view.range
         was = np.zeros((len(self.ids), self.view.size + 1), dtype=bool)
         for b, c in enumerate(self.candidates):
@@ -364,11 +460,28 @@ class Robots:
         ages = np.where(chosen, t - heard.t[None, :], np.nan)
         self.nbr_age_max = np.nan_to_num(np.nanmax(ages, axis=1, initial=0.0))
         self.health.nbr_ages.extend(ages[chosen].tolist())
-        nbrs, nbr_ids = slots(chosen, heard)
-        self._act(k, obs, nbrs, nbr_ids, self.view.period_s, halted)
+        nbrs, nbr_ids = slots(chosen, heard)  # with the latest e_j' heard, if the law steers on them
+        sensed = None
+        if self.view.safety is not None:
+            at = {int(j): n for n, j in enumerate(heard.ids)}
+            own = np.array([at.get(i, -1) for i in self.ids], dtype=np.int64)
+            sensed = Sensed.nearby(obs.q, heard.xy, self.view.safety.sensing_radius_m, own, t - heard.t)
+        if self.two_exchanges:
+            self.e_rate = self.core.act_speed(obs, nbrs).e_rate
+        self._act(k, obs, nbrs, nbr_ids, self.view.period_s, halted, sensed)
         self._publish(k, t, obs)
         self.flush_log(due_only=True)
         # The plant was commanded inside _act; the published state is the one at t_k with u_k.
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A lockstep tick between the neighbour choice and the act: who (with their tick-k states), the
+    slots built from them, and what the safety filter senses."""
+
+    chosen: list[list[tuple[int, AgentState]]]
+    nbrs: Neighbours
+    sensed: Sensed | None
 
 
 def _forward(soon: Callable[..., None], handler: Callable[..., None], agent: int) -> Callable[[Any], None]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from swarm.core.step import Observation
 from swarm.runtime.messages import AgentState
@@ -55,4 +55,23 @@ def robot_state(
         degree_exceeded=r.health.degree_exceeded,
         sent_at=sent_at,
         cell=list(cell) if cell is not None else None,
+        **_beyond_chapter_4(r, b, obs),
     )
+
+
+def _beyond_chapter_4(r: Robots, b: int, obs: Observation) -> dict[str, Any]:
+    """The fields the Chapter 3 and 5 laws, car-likes and the safety filter add (swarm/core/step.py);
+    none for the Chapter 4 laws on unicycles, whose states stay as small as they were."""
+    out: dict[str, Any] = {}
+    if obs.state is not None and obs.state.shape[1] > 3:
+        out["extra"] = obs.state[b, 3:].tolist()
+    if obs.error_rate is not None:
+        out["error_rate"] = obs.error_rate[b].tolist()
+    if r.e_rate is not None:
+        out["e_rate"] = r.e_rate[b].tolist()
+    if r.last_applied[b]:
+        out["input_applied"] = r.last_applied[b]
+    if r.last_safety is not None:
+        out["safety_active"] = bool(r.last_safety[0][b])
+        out["safety_feasible"] = bool(r.last_safety[1][b])
+    return out

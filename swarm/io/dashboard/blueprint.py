@@ -10,6 +10,10 @@ import rerun.blueprint as rrb
 TIMELINE = "mission_time"
 TICKS = "tick"  # lockstep only
 TRAIL_S = 30.0  # the visible time range of the trails
+SAFETY_ACTIVE_RGB = [255, 191, 0]  # the ring around a robot whose safety filter changed its input
+SAFETY_INFEASIBLE_RGB = [255, 0, 64]  # ... and could not meet every barrier
+MIN_DISTANCE_RGB = [230, 230, 230]
+SAFETY_DISTANCE_RGB = [255, 0, 64]  # the d_s line under the min pair distance
 _PALETTE = np.array(
     [
         [31, 119, 180],
@@ -31,7 +35,8 @@ def colour(agent: int) -> list[int]:
     return [int(c) for c in _PALETTE[(agent - 1) % len(_PALETTE)]]
 
 
-def blueprint(n_robots: int) -> rrb.Blueprint:
+def blueprint(n_robots: int, safety: bool = False) -> rrb.Blueprint:
+    """The layout for n_robots; with `safety` (a [safety] section) also the filter's activity plot."""
     trail = rrb.VisibleTimeRanges(
         rrb.VisibleTimeRange(
             TIMELINE,
@@ -48,6 +53,8 @@ def blueprint(n_robots: int) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="errors/e_x", name="tracking error e_x [m]"),
         rrb.TimeSeriesView(origin="errors/e_y", name="tracking error e_y [m]"),
         rrb.TimeSeriesView(origin="coordination", name="max ||sigma_ij|| [m]"),
+        rrb.TimeSeriesView(origin="proximity", name="min pair distance, d_s [m]"),
+        *([rrb.TimeSeriesView(origin="safety", name="robots with the safety filter active")] if safety else []),
         rrb.TimeSeriesView(origin="metrics", name="I(t), V(t), components"),
         rrb.TimeSeriesView(origin="loop", name="loop rate [Hz], neighbour age [ms]"),
     )

@@ -3,8 +3,10 @@
 Feed it decoded messages (on_reference, on_state, on_metrics, on_event, on_alive); it keeps
 each robot's latest state, and whenever every live robot has reached a new tick it computes the
 formation's mutual edges (swarm.core.graph.mutual), the largest coordination error
-max ||sigma_ij|| = max ||e_i - e_j||, and the virtual centre. take() hands over, as columns,
-everything to log since the last take.
+max ||sigma_ij|| = max ||e_i - e_j||, and the virtual centre. From the supervisor's metrics it
+keeps I, V, the closest pair's distance and the robots whose safety filter acted; from each
+state, whether that robot's filter changed its input (and met every barrier). take() hands over,
+as columns, everything to log since the last take.
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ from swarm.scenario import Scenario
 
 GRAPH_EVERY_S = 0.1  # the graph is re-logged when it changes, and at least this often (mission time)
 WARN_EVENTS = ("perturbation", "agent-left", "messages-dropped")
+#: A robot's safety filter at a tick (RobotRows.safety): left its input alone, changed it, or
+#: changed it without meeting every barrier (AgentState.safety_active, .safety_feasible).
+SAFETY_OFF, SAFETY_ACTIVE, SAFETY_INFEASIBLE = 0, 1, 2
 
 Edges = tuple[tuple[int, int], ...]
 
@@ -34,7 +39,8 @@ class Layout:
     size: int
     extent: float
     reference_path: FloatArray  # (K, 2) the virtual centre's path over the mission
-    relayout: bool  # first reference or a new formation size: blueprint and series styles
+    relayout: bool  # first reference, a new formation size or [safety] came/went: blueprint and styles
+    safety_distance: float | None = None  # d_s [m] of the scenario's [safety] section, None without one
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,7 @@ class RobotRows:
     error: FloatArray  # (K, 2) e_x, e_y; desired position = xy + error
     rate_hz: FloatArray  # NaN where the loop period is unknown
     nbr_age_ms: FloatArray
+    safety: np.ndarray  # (K,) SAFETY_OFF, SAFETY_ACTIVE or SAFETY_INFEASIBLE
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,9 @@ class MetricRows:
     I: FloatArray
     V: FloatArray
     components: FloatArray
+    min_distance: FloatArray  # the closest pair's distance [m]; NaN where unknown (Metrics: -1)
+    safety_distance: FloatArray  # d_s [m] at each row (a constant line); NaN without [safety]
+    safety_active: FloatArray  # robots whose filter changed their input; NaN without [safety] and none
 
 
 @dataclass(frozen=True)
@@ -88,6 +98,7 @@ class Batch:
 
     lockstep: bool  # also index by tick
     extent: float  # the scene's size [m] (1 before a reference): marker sizes scale with it
+    safety_distance: float | None = None  # d_s [m] of the current scenario, None without [safety]
     layout: Layout | None = None
     robots: dict[int, RobotRows] = field(default_factory=dict)
     coordination: CoordinationRows | None = None
@@ -128,6 +139,17 @@ def scene_extent(s: Scenario) -> float:
     return max(0.1, float(np.ptp(box, axis=0).max()))
 
 
+def safety_distance(s: Scenario | None) -> float | None:
+    """d_s [m] of the scenario's [safety] section; None without one (or before a reference)."""
+    return None if s is None or s.safety is None else float(s.safety.safety_distance_m)
+
+
+def safety_code(s: AgentState) -> int:
+    if not s.safety_feasible:
+        return SAFETY_INFEASIBLE
+    return SAFETY_ACTIVE if s.safety_active else SAFETY_OFF
+
+
 def event_text(ev: Event) -> TextRow:
     detail = ", ".join(f"{k}={v}" for k, v in ev.detail.items())
     level = "WARN" if ev.kind in WARN_EVENTS else "INFO"
@@ -135,7 +157,7 @@ def event_text(ev: Event) -> TextRow:
 
 
 class FormationModel:
-    """Latest pose and errors per robot, the formation's edges, sigma, centre and I."""
+    """Latest pose and errors per robot, the formation's edges, sigma, centre, I, closest pair."""
 
     def __init__(self) -> None:
         self.scenario: Scenario | None = None
@@ -150,6 +172,9 @@ class FormationModel:
         self.sigma_max = 0.0
         self.centre = (math.nan, math.nan)
         self.I = math.nan
+        self.min_distance = math.nan  # the closest pair's distance at the latest metrics, NaN if unknown
+        self.min_pair: tuple[int, ...] = ()
+        self.safety_active: tuple[int, ...] = ()  # robots whose filter acted, at the latest metrics
         self.states = 0  # states accepted
         self._graph_t = -math.inf
         self._t_last = 0.0
@@ -166,24 +191,30 @@ class FormationModel:
     def on_reference(self, msg: Reference) -> None:
         """A (new) reference: raises ValueError (pydantic's) if its scenario is not valid."""
         scenario = Scenario.model_validate_json(msg.scenario_json)
-        relayout = scenario.size != self._size or (self._layout is not None and self._layout.relayout)
+        d_s = safety_distance(scenario)
+        relayout = (
+            scenario.size != self._size
+            or (d_s is None) != (safety_distance(self.scenario) is None)  # the safety plot comes or goes
+            or (self._layout is not None and self._layout.relayout)
+        )
         self.scenario, self.mode, self._size = scenario, msg.mode, scenario.size
         self.extent = scene_extent(scenario)
         self.period_s = msg.period_s or scenario.dt_s
         self.steps = int(math.floor(scenario.duration_s / self.period_s + 1e-9))
         t = np.linspace(0.0, scenario.duration_s, max(2, int(scenario.duration_s * 10)))
         path = centre_state(scenario.reference.trajectory, t).p
-        self._layout = Layout(scenario.size, self.extent, path, relayout)
+        self._layout = Layout(scenario.size, self.extent, path, relayout, d_s)
         text = f"reference revision {msg.revision} ({scenario.name}, {msg.mode}, period {self.period_s * 1e3:g} ms)"
         self._texts.append(TextRow(self._t_last, text, "INFO"))
 
     def on_state(self, s: AgentState) -> bool:
-        """Take one robot's state; False if it is outside the mission (before tick 0, after the last)."""
-        if s.tick < 0 or (self.steps is not None and s.tick > self.steps):
+        """Take one robot's state; False if it is outside the mission (before tick 0, after the last)
+        or the second exchange of a tick already drawn (stage 1: the same pose, with e_i')."""
+        if s.tick < 0 or s.stage > 0 or (self.steps is not None and s.tick > self.steps):
             return False
         rate = 1.0 / s.loop_period_s if s.loop_period_s > 0 else math.nan
         self._robots.setdefault(s.agent, []).append(
-            (s.t, s.tick, s.x, s.y, s.theta, s.e_x, s.e_y, rate, 1e3 * s.nbr_age_max_s)
+            (s.t, s.tick, s.x, s.y, s.theta, s.e_x, s.e_y, rate, 1e3 * s.nbr_age_max_s, safety_code(s))
         )
         self.latest[s.agent] = s
         self._t_last = max(self._t_last, s.t)
@@ -193,7 +224,14 @@ class FormationModel:
 
     def on_metrics(self, m: Metrics) -> None:
         self.I = m.I
-        self._metrics.append((m.t, m.tick, m.I, m.V, float(m.components)))
+        known = m.min_distance_m >= 0  # -1: fewer than two robots, or a supervisor that does not say
+        self.min_distance = m.min_distance_m if known else math.nan
+        self.min_pair = tuple(m.min_pair) if known else ()
+        self.safety_active = tuple(m.safety_active)
+        d_s = safety_distance(self.scenario)
+        active = float(len(m.safety_active)) if d_s is not None or m.safety_active else math.nan
+        row = (m.t, m.tick, m.I, m.V, float(m.components), self.min_distance, math.nan if d_s is None else d_s, active)
+        self._metrics.append(row)
 
     def on_event(self, ev: Event) -> None:
         self._texts.append(event_text(ev))
@@ -236,13 +274,19 @@ class FormationModel:
 
     def take(self) -> Batch:
         """Everything to log since the last take (then forgotten here)."""
-        b = Batch(lockstep=self.mode == "lockstep", extent=self.extent, layout=self._layout)
+        b = Batch(
+            lockstep=self.mode == "lockstep",
+            extent=self.extent,
+            safety_distance=safety_distance(self.scenario),
+            layout=self._layout,
+        )
         self._layout = None
         for i, rows in self._robots.items():
             if rows:
                 a = np.array(rows, dtype=float)
                 tick = a[:, 1].astype(np.int64)
-                b.robots[i] = RobotRows(a[:, 0], tick, a[:, 2:4], a[:, 4], a[:, 5:7], a[:, 7], a[:, 8])
+                safety = a[:, 9].astype(np.int8)
+                b.robots[i] = RobotRows(a[:, 0], tick, a[:, 2:4], a[:, 4], a[:, 5:7], a[:, 7], a[:, 8], safety)
         self._robots = {}
         if self._coord:
             c = np.array(self._coord, dtype=float)
@@ -250,7 +294,9 @@ class FormationModel:
             self._coord = []
         if self._metrics:
             m = np.array(self._metrics, dtype=float)
-            b.metrics = MetricRows(m[:, 0], m[:, 1].astype(np.int64), m[:, 2], m[:, 3], m[:, 4])
+            b.metrics = MetricRows(
+                m[:, 0], m[:, 1].astype(np.int64), m[:, 2], m[:, 3], m[:, 4], m[:, 5], m[:, 6], m[:, 7]
+            )
             self._metrics = []
         b.graphs, self._graphs = self._graphs, []
         b.texts, self._texts = self._texts, []

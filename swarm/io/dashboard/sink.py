@@ -10,9 +10,14 @@ Entities
   plane/trails/desired/<i>    robot i's desired position each tick (same range)
   plane/centre                the virtual centre; plane/reference (static) its path
   plane/graph                 the current communication graph (mutual edges)
+  plane/safety/<i>            a ring round robot i while its safety filter changes its input
+                              (amber; red when infeasible), radius d_s / 2 (two rings touch at d_s),
+                              at least 1.5 % of the scene
   errors/e_x/<i>, errors/e_y/<i>   tracking error components
   coordination/sigma_max      largest ||sigma_ij|| over all pairs
   metrics/I, metrics/V, metrics/components   from the supervisor
+  proximity/min_distance      the closest pair's distance (supervisor); proximity/safety_distance d_s
+  safety/active               how many robots' safety filters changed their input (with [safety])
   loop/rate_hz/<i>, loop/nbr_age_ms/<i>      loop statistics
   events                      perturbations, edges, joins/leaves, reference changes, drops
 """
@@ -24,14 +29,32 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from swarm.io.dashboard.blueprint import TICKS, TIMELINE, blueprint, colour
-from swarm.io.dashboard.model import Batch, CoordinationRows, Layout, MetricRows, RobotRows
+from swarm.io.dashboard.blueprint import (
+    MIN_DISTANCE_RGB,
+    SAFETY_ACTIVE_RGB,
+    SAFETY_DISTANCE_RGB,
+    SAFETY_INFEASIBLE_RGB,
+    TICKS,
+    TIMELINE,
+    blueprint,
+    colour,
+)
+from swarm.io.dashboard.model import (
+    SAFETY_INFEASIBLE,
+    SAFETY_OFF,
+    Batch,
+    CoordinationRows,
+    Layout,
+    MetricRows,
+    RobotRows,
+)
 
 
 class RerunSink:
     def __init__(self, rec: rr.RecordingStream) -> None:
         self.rec = rec
         self._styled: set[int | str] = set()
+        self._ringed: set[int] = set()  # robots whose last logged safety row drew a ring
 
     # ---- time ----
 
@@ -54,6 +77,7 @@ class RerunSink:
             self._layout(b.layout)
         for i, rows in b.robots.items():
             self._robot(i, rows, b.extent, b.lockstep)
+            self._safety(i, rows, b, b.lockstep)
         if b.coordination is not None:
             self._coordination(b.coordination, b.extent, b.lockstep)
         for g in b.graphs:
@@ -69,11 +93,26 @@ class RerunSink:
     def _layout(self, lay: Layout) -> None:
         rec = self.rec
         if lay.relayout:
-            rec.send_blueprint(blueprint(lay.size))
+            rec.send_blueprint(blueprint(lay.size, safety=lay.safety_distance is not None))
             for i in range(1, lay.size + 1):
                 style = rr.SeriesLines(colors=[colour(i)], names=[f"robot {i}"])
                 rec.log(f"errors/e_x/{i}", style, static=True)
                 rec.log(f"errors/e_y/{i}", style, static=True)
+            rec.log(
+                "proximity/min_distance",
+                rr.SeriesLines(colors=[MIN_DISTANCE_RGB], names=["min pair distance"]),
+                static=True,
+            )
+            rec.log(
+                "proximity/safety_distance",
+                rr.SeriesLines(colors=[SAFETY_DISTANCE_RGB], names=["d_s (safety distance)"], widths=[1.0]),
+                static=True,
+            )
+            rec.log(
+                "safety/active",
+                rr.SeriesLines(colors=[SAFETY_ACTIVE_RGB], names=["filter active"], interpolation_mode="StepAfter"),
+                static=True,
+            )
         rec.log(
             "plane/reference",
             rr.LineStrips2D([lay.reference_path], colors=[[110, 110, 110]], radii=[0.001 * lay.extent]),
@@ -110,6 +149,31 @@ class RerunSink:
                 static=True,
             )
 
+    def _safety(self, i: int, r: RobotRows, b: Batch, lockstep: bool) -> None:
+        """plane/safety/<i>: a ring at each tick the filter acted, an empty row where it stopped acting."""
+        on = r.safety != SAFETY_OFF
+        before = np.concatenate(([i in self._ringed], on[:-1]))
+        rows = on | before  # rows that draw a ring, and the first row of each stretch without one
+        if not rows.any():
+            return
+        if on[-1]:
+            self._ringed.add(i)
+        else:
+            self._ringed.discard(i)
+        d_s = b.safety_distance
+        radius = max(0.5 * d_s if d_s else 0.0, 0.015 * b.extent)
+        bad = r.safety[on] == SAFETY_INFEASIBLE
+        n = int(on.sum())
+        colours = np.where(bad[:, None], SAFETY_INFEASIBLE_RGB, SAFETY_ACTIVE_RGB).astype(np.uint8).reshape(n, 3)
+        line = np.where(bad, 0.004, 0.002) * b.extent
+        cols = rr.Ellipses2D.columns(
+            centers=r.xy[on].reshape(n, 2),
+            half_sizes=np.full((n, 2), radius),
+            colors=colours,
+            line_radii=line,
+        ).partition(on[rows].astype(np.int64))
+        self.rec.send_columns(f"plane/safety/{i}", indexes=self._index(r.t[rows], r.tick[rows], lockstep), columns=cols)
+
     def _coordination(self, c: CoordinationRows, extent: float, lockstep: bool) -> None:
         rec = self.rec
         idx = self._index(c.t, c.tick, lockstep)
@@ -127,6 +191,18 @@ class RerunSink:
         idx = self._index(m.t, m.tick, lockstep)
         for name, values in (("I", m.I), ("V", m.V), ("components", m.components)):
             self.rec.send_columns(f"metrics/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=values))
+        for entity, values in (
+            ("proximity/min_distance", m.min_distance),
+            ("proximity/safety_distance", m.safety_distance),
+            ("safety/active", m.safety_active),
+        ):
+            ok = ~np.isnan(values)  # unknown (Metrics: -1), or no [safety] section
+            if ok.any():
+                self.rec.send_columns(
+                    entity,
+                    indexes=self._index(m.t[ok], m.tick[ok], lockstep),
+                    columns=rr.Scalars.columns(scalars=values[ok]),
+                )
 
     # ---- lifetime ----
 

@@ -12,10 +12,22 @@ from typing import Any
 import numpy as np
 import pytest
 import rerun as rr
+import rerun.blueprint as rrb
 
 from swarm.core.graph import edge_list, mutual
 from swarm.core.reference import centre_state
-from swarm.io.dashboard import Batch, BusSource, Dashboard, FormationModel, RerunSink, mutual_edges, sigma_max
+from swarm.io.dashboard import (
+    Batch,
+    BusSource,
+    Dashboard,
+    FormationModel,
+    RerunSink,
+    blueprint,
+    mutual_edges,
+    sigma_max,
+)
+from swarm.io.dashboard.blueprint import SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RGB
+from swarm.io.dashboard.model import SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
 from swarm.runtime.bus import MemoryNetwork
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, Control, Decoder, Event, Metrics, Reference, encode
@@ -345,3 +357,201 @@ def test_past_its_budget_the_source_draws_each_robot_less_often_and_says_so(monk
     assert sorted(set(drawn)) == [0, 15]  # robot 1 drawn at t = 0 and 0.3 s only
     assert src.decimated == 3 * 30 - 3 * 2
     assert any("decimating" in row.text for row in model.take().texts)
+
+
+# ---- proximity and the safety filter ----
+
+SAFE = load_scenario("thesis-6.4-crossing")  # 12 robots, [safety] with d_s = 0.07 m
+assert SAFE.safety is not None
+
+
+def safe_reference(revision: int = 1) -> Reference:
+    return Reference(revision=revision, scenario_json=SAFE.model_dump_json(), mode="lockstep", period_s=SAFE.dt_s)
+
+
+def proximity(tick: int, d: float, pair: tuple[int, ...] = (), active: tuple[int, ...] = ()) -> Metrics:
+    m = metrics(tick, 0.1)
+    m.min_distance_m, m.min_pair, m.safety_active = d, list(pair), list(active)
+    return m
+
+
+def safe_state(agent: int, tick: int, active: bool = False, feasible: bool = True) -> AgentState:
+    s = state(agent, tick)
+    s.safety_active, s.safety_feasible = active, feasible
+    return s
+
+
+def test_min_distance_skips_unknowns_and_d_s_is_a_constant_line_with_safety() -> None:
+    m = FormationModel()
+    m.on_reference(safe_reference())
+    lay = m.take().layout
+    assert lay is not None and lay.relayout and lay.safety_distance == pytest.approx(0.07)
+    m.on_metrics(proximity(0, -1.0))  # fewer than two robots: no distance
+    m.on_metrics(proximity(1, 0.31, (2, 5), (2, 5, 7)))
+    m.on_metrics(proximity(2, 0.12, (3, 4)))
+    assert m.min_distance == 0.12 and m.min_pair == (3, 4) and m.safety_active == ()
+    b = m.take()
+    assert b.metrics is not None and b.safety_distance == pytest.approx(0.07)
+    np.testing.assert_array_equal(b.metrics.min_distance, [np.nan, 0.31, 0.12])
+    np.testing.assert_allclose(b.metrics.safety_distance, [0.07] * 3)
+    np.testing.assert_array_equal(b.metrics.safety_active, [0.0, 3.0, 0.0])
+    m.on_metrics(proximity(3, -1.0))
+    assert math.isnan(m.min_distance) and not m.min_pair
+
+
+def test_without_safety_there_is_no_d_s_line_and_no_activity_count() -> None:
+    m = model_with(1, 2, 3)  # thesis-4.3.1: no [safety]
+    assert m.take().layout.safety_distance is None  # type: ignore[union-attr]
+    m.on_metrics(proximity(5, 0.8, (1, 2)))
+    m.on_metrics(proximity(6, 0.7, (1, 2), (3,)))  # a filter acting after all: counted
+    b = m.take()
+    assert b.metrics is not None and b.safety_distance is None
+    np.testing.assert_allclose(b.metrics.min_distance, [0.8, 0.7])
+    assert np.isnan(b.metrics.safety_distance).all()
+    np.testing.assert_array_equal(b.metrics.safety_active, [np.nan, 1.0])
+
+
+def test_safety_coming_or_going_relayouts_the_blueprint() -> None:
+    m = FormationModel()
+    m.on_reference(safe_reference())
+    m.take()
+    m.on_reference(safe_reference(revision=2))  # same size, still [safety]: the same layout
+    lay = m.take().layout
+    assert lay is not None and not lay.relayout
+    unsafe = SAFE.model_copy(update={"safety": None})  # same size, [safety] gone
+    m.on_reference(Reference(revision=3, scenario_json=unsafe.model_dump_json(), mode="lockstep", period_s=SAFE.dt_s))
+    lay = m.take().layout
+    assert lay is not None and lay.relayout and lay.safety_distance is None
+    m.on_reference(safe_reference(revision=4))  # and back
+    lay = m.take().layout
+    assert lay is not None and lay.relayout and lay.safety_distance == pytest.approx(0.07)
+
+
+def test_robot_rows_carry_the_filters_state_per_tick() -> None:
+    m = model_with(1)
+    flags = [(False, True), (True, True), (True, False), (False, True)]
+    for k, (active, feasible) in enumerate(flags):
+        m.on_state(safe_state(1, k, active, feasible))
+    assert m.latest[1].safety_active is False
+    r = m.take().robots[1]
+    assert r.safety.tolist() == [SAFETY_OFF, SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF]
+
+
+def flat(rows: list[list[float]]) -> list[float]:
+    return [v for row in rows for v in row]
+
+
+def series_origins(bp: Any) -> list[str]:
+    """The origins of a blueprint's time-series views."""
+    found: list[str] = []
+
+    def walk(c: Any) -> None:
+        if isinstance(c, rrb.TimeSeriesView):
+            found.append(str(c.origin))
+        for child in getattr(c, "contents", None) or []:
+            walk(child)
+
+    walk(bp.root_container)
+    return found
+
+
+class RecordingRec:
+    """A recording stream that keeps what is sent: entity -> [(ticks, columns)], and static logs."""
+
+    def __init__(self) -> None:
+        self.sent: dict[str, list[tuple[list[int], dict[str, list[Any]]]]] = collections.defaultdict(list)
+        self.static: dict[str, Any] = {}
+        self.blueprints: list[Any] = []
+
+    def send_columns(self, entity: str, indexes: list[Any], columns: Any) -> None:
+        by_name = {str(i.timeline_name()): i for i in indexes}
+        ticks = by_name["tick"].as_arrow_array().to_pylist() if "tick" in by_name else []
+        data = {}
+        for col in columns:
+            data[col.component_descriptor().component] = col.as_arrow_array().to_pylist()
+        self.sent[entity].append((ticks, data))
+
+    def log(self, entity: str, archetype: Any, static: bool = False) -> None:
+        if static:
+            self.static[entity] = archetype
+
+    def send_blueprint(self, bp: Any) -> None:
+        self.blueprints.append(bp)
+
+    def __getattr__(self, name: str) -> Any:
+        return lambda *a, **k: None
+
+
+def test_sink_logs_min_distance_d_s_and_the_activity_count() -> None:
+    m = FormationModel()
+    m.on_reference(safe_reference())
+    m.on_metrics(proximity(0, -1.0))
+    m.on_metrics(proximity(10, 0.31, (2, 5), (2, 5, 7)))
+    m.on_metrics(proximity(20, 0.12, (3, 4), (4,)))
+    rec = RecordingRec()
+    RerunSink(rec).write(m.take())  # type: ignore[arg-type]
+    ((ticks, cols),) = rec.sent["proximity/min_distance"]
+    assert ticks == [10, 20] and flat(cols["Scalars:scalars"]) == pytest.approx([0.31, 0.12])
+    ((ticks, cols),) = rec.sent["proximity/safety_distance"]
+    assert ticks == [0, 10, 20] and flat(cols["Scalars:scalars"]) == pytest.approx([0.07] * 3)
+    ((ticks, cols),) = rec.sent["safety/active"]
+    assert ticks == [0, 10, 20] and flat(cols["Scalars:scalars"]) == [0.0, 3.0, 1.0]
+    assert {"proximity/min_distance", "proximity/safety_distance", "safety/active"} <= rec.static.keys()
+    (bp,) = rec.blueprints
+    assert {"proximity", "safety"} <= set(series_origins(bp))
+
+
+def test_blueprint_has_the_proximity_plot_and_the_safety_plot_with_safety_only() -> None:
+    assert "proximity" in series_origins(blueprint(3)) and "safety" not in series_origins(blueprint(3))
+    assert {"proximity", "safety", "coordination"} <= set(series_origins(blueprint(3, safety=True)))
+
+
+def test_sink_rings_robots_while_their_filter_acts() -> None:
+    m = FormationModel()
+    m.on_reference(safe_reference())
+    m.on_alive(1, True)
+    m.on_alive(2, True)
+    rec = RecordingRec()
+    sink = RerunSink(rec)  # type: ignore[arg-type]
+    for k, a in enumerate([0, 1, 1, 0, 0]):
+        m.on_state(safe_state(1, k, active=bool(a), feasible=k != 2))
+        m.on_state(safe_state(2, k))  # never acts: never ringed
+    m.on_state(safe_state(1, 5, active=True))  # acting at the end of a batch ...
+    sink.write(m.take())
+    for k in (6, 7):
+        m.on_state(safe_state(1, k))  # ... and no longer at the start of the next
+    sink.write(m.take())
+    for k in (8, 9):
+        m.on_state(safe_state(1, k))  # nothing new: nothing sent
+    sink.write(m.take())
+    assert "plane/safety/2" not in rec.sent
+    (first, second) = rec.sent["plane/safety/1"]
+    ticks, cols = first
+    assert ticks == [1, 2, 3, 5]  # the rings, and the row at which the first stretch ended
+    centres = cols["Ellipses2D:centers"]
+    assert [len(c) for c in centres] == [1, 1, 0, 1]
+    assert centres[0] == [[1.0, 2.0]]
+    colours = [c[0] if c else None for c in cols["Ellipses2D:colors"]]
+    rgba = [[(v >> s) & 0xFF for s in (24, 16, 8)] if v is not None else None for v in colours]
+    assert rgba == [SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RGB, None, SAFETY_ACTIVE_RGB]
+    assert cols["Ellipses2D:half_sizes"][0] == [pytest.approx([0.035, 0.035])]  # d_s / 2
+    ticks, cols = second
+    assert ticks == [6] and cols["Ellipses2D:centers"] == [[]]
+
+
+def test_sink_rings_read_back_from_a_file(tmp_path: Path) -> None:
+    m = FormationModel()
+    m.on_reference(safe_reference())
+    m.on_alive(1, True)
+    for k, a in enumerate([0, 1, 1, 0]):
+        m.on_state(safe_state(1, k, active=bool(a)))
+    m.on_metrics(proximity(2, 0.2, (1, 2), (1,)))
+    path = tmp_path / "s.rrd"
+    rec = rr.RecordingStream("swarm-test", recording_id=str(uuid.uuid4()))
+    rec.set_sinks(rr.FileSink(str(path)))
+    sink = RerunSink(rec)
+    sink.write(m.take())
+    sink.close()
+    rows, _, static = read_back(path)
+    assert rows["/plane/safety/1"] == 3 and rows["/proximity/min_distance"] == 1 and rows["/safety/active"] == 1
+    assert {"/proximity/min_distance", "/proximity/safety_distance", "/safety/active"} <= static

@@ -30,6 +30,24 @@ def test_thesis_4_3_1_lockstep_equals_discrete(tmp_path: Path, hosts: list[list[
     assert worst_difference(tmp_path, s, hosts) <= 1e-9
 
 
+@pytest.mark.parametrize(
+    ("name", "duration", "hosts"),
+    [
+        ("thesis-6.2-dynamic", 0.5, [[1, 2], [3]]),
+        ("thesis-6.2-carlike", 0.5, [[1], [2, 3]]),
+        ("mixed-formation", 0.5, [[1, 4], [2], [3]]),
+        ("thesis-6.4-crossing", 2.3, [[1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12]]),
+    ],
+)
+def test_every_chapter_s_laws_with_hosts_equal_discrete(
+    tmp_path: Path, name: str, duration: float, hosts: list[list[int]]
+) -> None:
+    """Forces and error rates on the wire (3.28), the second exchange of e_j' (car-likes, mixed),
+    the safety filter sensing the robots heard (crossing: the throw at 2 s makes it act)."""
+    s = load_scenario(name).replace(duration_s=duration)
+    assert worst_difference(tmp_path, s, hosts) <= 1e-9
+
+
 def test_switching_demo_with_a_perturbation_equals_discrete(tmp_path: Path) -> None:
     s = switching_demo(duration_s=6.0)
     s = s.replace(perturbations=[Perturbation(t_s=1.0, agent=2, dx_m=0.3, dy_m=-0.2)], dt_s=0.05)
@@ -68,3 +86,17 @@ def test_forged_ticks_neither_deadlock_nor_change_a_lockstep_run(tmp_path: Path)
     sim = simulate(s)
     got = trajectory(tmp_path, s.size)
     assert float(np.max(np.hypot(got["x"] - sim.q[..., 0], got["y"] - sim.q[..., 1]))) <= 1e-9
+
+
+def test_a_mixed_formation_runs_in_realtime_on_the_latest_e_rates_heard(tmp_path: Path) -> None:
+    """Realtime has one exchange: the car-likes steer on the e_j' of their neighbours' latest states
+    (published with every state); the formation still closes in on its shape."""
+    s = load_scenario("mixed-formation").replace(duration_s=3.0)
+    summary, nodes = run_in_memory(s, tmp_path, "realtime", [[1, 2], [3, 4]])
+    assert summary["runtime"]["stopped"] == "completed"
+    for node in nodes:  # each robot's e_i' of its last tick, published with its state
+        assert node.robots is not None and node.robots.e_rate is not None and np.all(node.robots.e_rate != 0)
+    m = summary["metrics"]
+    assert m["I_final"] < 0.5 * m["I_peak"], m
+    got = trajectory(tmp_path, s.size)
+    assert np.all(np.isfinite(got["x"])) and got["t"][-1, 0] > 2.5

@@ -69,7 +69,8 @@ ids = [k.__name__ for k in KINDS]
 #: Where a non-finite number can hide in each type, as (field, value carrying `bad`).
 #: PerturbAck is absent on purpose: NaN is its "not applied" default for t, x and y.
 NON_FINITE_SLOTS: dict[type[msgspec.Struct], list[tuple[str, Any]]] = {
-    AgentState: [(f, None) for f in ("t", "x", "y", "theta", "e_x", "e_y", "theta_e", "v", "omega", "sent_at")],
+    AgentState: [(f, None) for f in ("t", "x", "y", "theta", "e_x", "e_y", "theta_e", "v", "omega", "sent_at")]
+    + [(f, lambda bad: [0.1, bad]) for f in ("extra", "error_rate", "e_rate", "input_applied")],
     Reference: [("period_s", None), ("resume", lambda bad: [(1, 0.1, 0.2, 0.3, 1.0), (2, 0.1, bad, 0.3, 1.0)])],
     Tick: [
         ("t", None),
@@ -78,7 +79,7 @@ NON_FINITE_SLOTS: dict[type[msgspec.Struct], list[tuple[str, Any]]] = {
     ],
     Clock: [("t", None)],
     Perturb: [("dx", None), ("dy", None), ("t_apply", None)],
-    Metrics: [("t", None), ("I", None), ("V", None), ("progress", None)]
+    Metrics: [("t", None), ("I", None), ("V", None), ("progress", None), ("min_distance_m", None)]
     + [(f, lambda bad: {"1": 0.1, "2": bad}) for f in ("e_norm", "loop_period_s", "nbr_age_max_s")],
     Event: [("t", None), ("detail", lambda bad: {"x": bad}), ("detail", lambda bad: {"x": [1.0, {"y": bad}]})],
 }
