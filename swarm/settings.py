@@ -220,6 +220,8 @@ class Settings(BaseSettings):
         """The scenario with the options applied: formation, duration, graph, law, normaliser, cell,
         and dt when it is the tick (lockstep; `tick=True` for the simulator)."""
         s = self.base_scenario
+        if self.law is not None and self.law != s.law.name:
+            s = with_controller(s, self.law)
         changes: dict[str, Any] = {}
         if self.formation != s.formation:
             changes["formation"] = self.formation
@@ -235,7 +237,7 @@ class Settings(BaseSettings):
         if graph != s.graph:
             changes["graph"] = graph.model_dump()
         law = s.law.model_dump()
-        if self.law is not None:
+        if self.law is not None and self.law != s.law.name:  # no controllers entry for it
             law["name"] = self.law
             if not self.law.startswith("saturated"):
                 law["alpha"] = law["beta"] = None
@@ -263,6 +265,26 @@ class Settings(BaseSettings):
         if bad:
             raise SettingsError(f"robots {bad} are outside 1..{s.size}, the robots of scenario {s.name!r}")
         return ids
+
+
+def with_controller(s: Scenario, law: str) -> Scenario:
+    """The scenario under `law` with that law's parameters from the scenario's controllers file
+    (swarm/scenario/controllers/NAME.toml, the one `swarm compare` runs: Chapter 6's gains, plants
+    and saturations per controller), if it has an entry for the law; else the scenario as it is."""
+    from swarm.io.compare import controller_scenario, controllers_path, load_controllers
+
+    for name in (s.name, s.name.removesuffix("-disconnected")):
+        path = controllers_path(name)
+        if path.exists():
+            entry = load_controllers(path).entries.get(law)
+            if entry is None:
+                return s
+            over = {k: v for k, v in entry.items() if k != "draft"}
+            try:
+                return controller_scenario(s, law, over, str(path))
+            except ScenarioError as exc:
+                raise SettingsError(f"--law {law}: {exc}") from None
+    return s
 
 
 class ScenarioLayer(PydanticBaseSettingsSource):

@@ -168,7 +168,21 @@ def cmd_retune(args: argparse.Namespace) -> int:
 
 def add_commands(sub: Any) -> None:
     sp = sub.add_parser("launch", help="start the supervisor and every agent on this host")
-    add_flags(sp, "scenario", "n", "formation", "mode", "duration", "dt", "allow", "quiet", "hosts", "cell")
+    add_flags(
+        sp,
+        "scenario",
+        "n",
+        "formation",
+        "mode",
+        "duration",
+        "dt",
+        "law",
+        "normaliser",
+        "allow",
+        "quiet",
+        "hosts",
+        "cell",
+    )
     add_flags(sp, "out", out="results directory (default runs/<scenario>-<mode>)")
     add_flags(sp, "join_timeout", "max_age", "reference_timeout", "log_level")
     add_flags(sp, "restart", "max_restarts", "force", "max_perturbation", "supervisor_grace", "orphan_timeout")

@@ -214,3 +214,18 @@ def test_compare_refuses_bad_input_in_one_line(tmp_path: Path, capsys: pytest.Ca
     assert ex.value.code == 2
     with pytest.raises(SwarmError, match="nothing to compare: no-such-law-yet: law 'no-such-law-yet' is not known"):
         plan(load_scenario("thesis-6.3"), Controllers("t.toml", {"no-such-law-yet": {}}), None, None)
+
+
+def test_law_option_takes_the_controllers_entry_of_the_chapter_6_scenarios(tmp_path: Path) -> None:
+    """`--law X` on thesis-6.2/6.3/6.4 (and their -disconnected variants) runs X with the parameters
+    `swarm compare` uses for it (Section 6.2's gains, plant, saturations); elsewhere it renames the law."""
+    from swarm.settings import with_controller
+
+    car = with_controller(load_scenario("thesis-6.2-disconnected"), "carlike-backstepping")
+    assert car.law.name == "carlike-backstepping" and car.plant.kind == "carlike"
+    assert car.graph == load_scenario("thesis-6.2-disconnected").graph  # the base scenario's graph
+    assert with_controller(load_scenario("thesis-4.3.1"), "saturated") == load_scenario("thesis-4.3.1")
+    out = tmp_path / "dyn"
+    assert main(["simulate", "thesis-6.3", "--law", "cascade-dynamic", "--duration", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["law"], summary["plant"]) == ("cascade-dynamic", "dynamic-unicycle")
