@@ -10,10 +10,26 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.common import add_flags, prepare_out, settings_from
 from swarm.exceptions import SwarmError
 
 BENCHMARKS = ("baseline", "dashboard", "host", "latency", "scale", "lockstep", "fidelity", "fastrt", "tick")
+
+
+#: Above this many robots the table gives the spread of the final errors, not each robot's.
+LIST_ROBOTS = 40
+
+
+def _norms(values: list[float]) -> str:
+    if len(values) <= LIST_ROBOTS:
+        return ", ".join(f"{x:.3g}" for x in values)
+    a = np.asarray(values, dtype=float)
+    worst = int(np.argmax(a))
+    return (
+        f"median {np.median(a):.3g}, max {a[worst]:.3g} (robot {worst + 1}), {a.size} robots (summary.json lists each)"
+    )
 
 
 def table(summary: dict[str, Any]) -> str:
@@ -28,7 +44,7 @@ def table(summary: dict[str, Any]) -> str:
         ("duration", f"{summary['duration_s']:g} s"),
         ("I peak / final", f"{m['I_peak']:.4g} / {m['I_final']:.3g}"),
         ("V initial / final", f"{m['V_initial']:.4g} / {m['V_final']:.3g}"),
-        ("final ||e_i|| [m]", ", ".join(f"{x:.3g}" for x in m["final_e_norm_m"])),
+        ("final ||e_i|| [m]", _norms(m["final_e_norm_m"])),
         ("final max ||sigma|| [m]", f"{m['final_sigma_max_m']:.3g}"),
         ("tracking settle [s]", settle),
         ("coordination settle [s]", coordination),

@@ -123,6 +123,33 @@ def edge_list(adj: BoolArray) -> list[tuple[int, int]]:
     return list(zip(i[keep].tolist(), j[keep].tolist(), strict=True))
 
 
+def true_pairs(a: BoolArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """np.nonzero of a sparse (N, N) boolean matrix, in the same (row-major) order, found through
+    its 8-byte words first: a thousand robots' matrix of a few thousand entries in ~0.2 ms, not ~2-8."""
+    flat = np.ascontiguousarray(a).reshape(-1)
+    whole = flat.size // 8 * 8
+    words = np.flatnonzero(flat[:whole].view(np.uint64))
+    idx = (words[:, None] * 8 + np.arange(8)).reshape(-1)
+    idx = np.concatenate((idx[flat[idx]], whole + np.flatnonzero(flat[whole:])))
+    n = a.shape[1]
+    return idx // n, idx % n
+
+
+def mutual_pairs(listed: BoolArray) -> set[tuple[int, int]]:
+    """The undirected edges (i < j, 0-based) both ends of which list each other in listed (N, N)."""
+    i, j = true_pairs(listed)
+    keep = (i < j) & listed[j, i]
+    return set(zip(i[keep].tolist(), j[keep].tolist(), strict=True))
+
+
+def pair_events(t: float, before: set[tuple[int, int]] | None, after: set[tuple[int, int]]) -> list[dict[str, object]]:
+    """edge_events between two edge sets (as mutual_pairs gives), in edge_events' order."""
+    before = before or set()
+    return [{"t": t, "kind": "edge-added", "agents": [i + 1, j + 1]} for i, j in sorted(after - before)] + [
+        {"t": t, "kind": "edge-removed", "agents": [i + 1, j + 1]} for i, j in sorted(before - after)
+    ]
+
+
 def edge_events(t: float, before: BoolArray | None, after: BoolArray) -> list[dict[str, object]]:
     """edge-added / edge-removed events between two adjacencies (robot ids 1-based)."""
     changed = after.copy() if before is None else after ^ before

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.distance import pdist
 
 from swarm.core.errors import pairwise_coordination_errors
 from swarm.core.geometry import FloatArray
@@ -22,6 +23,10 @@ IntArray = NDArray[np.int64]
 
 #: Pairs (samples x N x N) whose differences one call holds at once; longer series go in chunks.
 PAIR_BUDGET = 4_000_000
+#: Above this many robots the all-pairs metrics go sample by sample through scipy's pdist (each
+#: unordered pair once, in C): a thousand robots' run in seconds instead of minutes. Below it the
+#: vectorised (T, N, N) forms are faster. Both give the same figures up to rounding.
+LARGE_N = 64
 
 
 def _by_chunks(fn: Callable[[slice], FloatArray], samples: int, n: int) -> FloatArray:
@@ -29,11 +34,21 @@ def _by_chunks(fn: Callable[[slice], FloatArray], samples: int, n: int) -> Float
     return np.concatenate([fn(slice(k, min(samples, k + step))) for k in range(0, samples, step)])
 
 
+def _per_sample(fn: Callable[[FloatArray, FloatArray], Any], a: FloatArray, b: FloatArray) -> FloatArray:
+    """fn(a[k], b[k]) for every sample of (..., N, 2) arrays, as an array of the leading shape."""
+    if a.ndim == 2:
+        return np.asarray(float(fn(a, b)))
+    flat_a, flat_b = a.reshape(-1, *a.shape[-2:]), b.reshape(-1, *b.shape[-2:])
+    return np.array([fn(x, y) for x, y in zip(flat_a, flat_b, strict=True)], dtype=float).reshape(a.shape[:-2])
+
+
 def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
     """I(t) of (3.54) for N robots: sum over ordered pairs i != j of (|p_i - p_j| - |l_i - l_j|)^2.
 
     p, l: (..., N, 2) actual positions and desired shape offsets.
     """
+    if p.shape[-2] > LARGE_N:
+        return _per_sample(lambda a, b: 2.0 * np.sum((pdist(a) - pdist(b)) ** 2), p, np.broadcast_to(l, p.shape))
     if p.ndim == 3 and p.shape[0] > 1 and p.shape[0] * p.shape[1] ** 2 > PAIR_BUDGET:
         return _by_chunks(lambda c: formation_index(p[c], l[c]), p.shape[0], p.shape[1])
     dp = np.linalg.norm(p[..., :, None, :] - p[..., None, :, :], axis=-1)
@@ -92,6 +107,8 @@ def tracking_norms(e: FloatArray) -> FloatArray:
 
 def max_coordination_error(e: FloatArray) -> FloatArray:
     """max over all pairs of ||sigma_ij|| (whether or not they are neighbours), (...,)."""
+    if e.shape[-2] > LARGE_N:
+        return _per_sample(lambda a, _: np.max(pdist(a)), e, e)
     if e.ndim == 3 and e.shape[0] > 1 and e.shape[0] * e.shape[1] ** 2 > PAIR_BUDGET:
         return _by_chunks(lambda c: max_coordination_error(e[c]), e.shape[0], e.shape[1])
     return np.max(np.linalg.norm(pairwise_coordination_errors_batched(e), axis=-1), axis=(-1, -2))

@@ -20,14 +20,17 @@ import numpy as np
 
 from swarm.core.gains import formation_gains_on
 from swarm.core.geometry import rotate_inverse
+from swarm.core.graph import true_pairs
 from swarm.core.laws import LawConfig
 from swarm.core.laws.chapter3 import saturated_input_bounds
 from swarm.core.laws.chapter3.lyapunov import heading_lyapunov, kinematic_tracking_lyapunov, saturated_tracking_lyapunov
 from swarm.core.metrics import (
+    LARGE_N,
     PAIR_BUDGET,
     edge_counts,
     formation_index,
     lyapunov,
+    lyapunov_on_edges,
     max_coordination_error,
     phase_settle_times,
     phase_starts,
@@ -62,8 +65,13 @@ def lyapunov_series(run: Run, scenario: Scenario) -> tuple[np.ndarray, str]:
     law = scenario.law if ch4 else LawConfig()
     v = np.empty(run.t.size)
     n = run.e.shape[-2]
+    if n > LARGE_N:  # on each sample's edges: no (N, N, 2) arrays for a thousand robots
+        for k in range(run.t.size):
+            i, j = true_pairs(run.adjacency[k])
+            v[k] = lyapunov_on_edges(law, run.e[k], run.theta_e[k], gains.c_e, i, j, gains.pair_sigma[i, j])
+        n = 0  # nothing left for the dense loop below
     chunk = max(1, PAIR_BUDGET // max(1, n * n))  # (ticks, N, N, 2) gains stay bounded at any N
-    for k0 in range(0, run.t.size, chunk):
+    for k0 in range(0, run.t.size if n else 0, chunk):
         k1 = min(run.t.size, k0 + chunk)
         pairs = np.stack([formation_gains_on(gains, a).c_sigma for a in run.adjacency[k0:k1]])
         v[k0:k1] = lyapunov(law, run.e[k0:k1], run.theta_e[k0:k1], gains.c_e, pairs)

@@ -54,12 +54,15 @@ class StateIntake:
 
     def decode(self, key: str, payload: bytes) -> AgentState | None:
         """The state in a payload from `key`, or None (counted) if unusable whatever the time."""
+        return self.decode_from(self.keys.agent_of(key), payload)
+
+    def decode_from(self, sender: int | None, payload: bytes) -> AgentState | None:
+        """As decode, for a payload known to come from agent `sender` (a StateLog's states)."""
         try:
             s: AgentState = _STATE.decode(payload)
         except Dropped as exc:
             self.dropped[exc.reason] += 1
             return None
-        sender = self.keys.agent_of(key)
         if sender is None or s.agent != sender or not 1 <= s.agent <= self.size:
             reason = "unknown_sender"
         elif not 0 <= s.seq < SEQ_LIMIT:

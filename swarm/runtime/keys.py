@@ -33,12 +33,18 @@ def check_formation(name: str) -> str:
     return name
 
 
+_UNKNOWN = object()
+#: Keys remembered by agent_of (cells x agents seen; a flood of made-up keys stops adding at this).
+_MEMO = 1 << 16
+
+
 class Keys:
     """Key expressions of one formation."""
 
     def __init__(self, formation: str) -> None:
         self.formation = check_formation(formation)
         self.base = f"{ROOT}/{formation}"
+        self._agent_of: dict[str, int | None] = {}
 
     def state(self, agent: int) -> str:
         return f"{self.base}/agent/{agent}/state"
@@ -109,7 +115,17 @@ class Keys:
         return f"{self.base}/supervisor/alive"
 
     def agent_of(self, key: str) -> int | None:
-        """The agent id in an agent key (…/agent/<i>/…), or None."""
+        """The agent id in an agent key (…/agent/<i>/…), or None (memoised: every state names one
+        of a few thousand keys, and this runs for each)."""
+        known = self._agent_of.get(key, _UNKNOWN)
+        if known is not _UNKNOWN:
+            return known  # type: ignore[return-value]
+        got = self._parse_agent(key)
+        if len(self._agent_of) < _MEMO:
+            self._agent_of[key] = got
+        return got
+
+    def _parse_agent(self, key: str) -> int | None:
         if not key.startswith(self.base + "/"):
             return None
         parts = key[len(self.base) + 1 :].split("/")

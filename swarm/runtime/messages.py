@@ -235,6 +235,10 @@ class Decoder:
         self._scalars = operator.attrgetter(*scalars) if len(scalars) > 1 else None
         plain: list[Any] = [int, str, bool, list[int], dict[str, int], list[int] | None, list[bytes]]
         plain += [] if self._scalars is None else [float]
+        # Lists of floats (AgentState's rates and extras: empty for most laws) are summed as one.
+        lists = [f.name for f in fields if f.type == list[float]]
+        self._lists = operator.attrgetter(*lists) if len(lists) > 1 else None
+        plain += [] if self._lists is None else [list[float]]
         self._walk = [f.name for f in fields if f.type not in plain]
 
     def decode(self, payload: bytes) -> Any:
@@ -269,4 +273,8 @@ class Decoder:
             # NaN and infinities survive a sum; a sum that overflowed is checked value by value.
             if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
                 return False
-        return all(_all_finite(getattr(msg, f)) for f in self._walk)
+        if self._lists is not None:
+            floats = [v for lst in self._lists(msg) for v in lst]
+            if floats and not math.isfinite(sum(floats)) and not all(map(math.isfinite, floats)):
+                return False
+        return not self._walk or all(_all_finite(getattr(msg, f)) for f in self._walk)

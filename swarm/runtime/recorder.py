@@ -15,11 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.sparse import coo_array
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import pdist
 
 from swarm.core.geometry import wrap_angle
-from swarm.core.graph import BoolArray, connected_components, edge_events, edge_list, mutual
-from swarm.core.metrics import formation_index, lyapunov_on_edges
+from swarm.core.graph import BoolArray, mutual, mutual_pairs, pair_events
+from swarm.core.metrics import lyapunov_on_edges
 from swarm.core.run import Run, forward_fill
 from swarm.core.schedule import steps_in
 from swarm.io.results import atomic_write, summarise, write_results
@@ -67,7 +70,7 @@ class Recorder:
         self.last_pose: dict[int, tuple[float, float, float, float]] = {}  # agent -> x, y, theta, t recorded last
         self._reported_drops: dict[int, int] = {}
         self.completed = -1
-        self._adjacency: BoolArray | None = None  # the mutual graph of the last complete tick
+        self._edges: set[tuple[int, int]] | None = None  # the mutual graph of the last complete tick
         self._gains = scenario.formation_gains()
 
     def retune(self, scenario: Scenario) -> None:
@@ -137,27 +140,32 @@ class Recorder:
         out: list[dict[str, Any]] = []
         while self.completed < min(k, self.steps - 1):
             self.completed += 1
-            adj = self.mutual(self.completed)
-            out += edge_events(self.completed * self.period_s, self._adjacency, adj)
-            self._adjacency = adj
+            edges = mutual_pairs(self.listed[self.completed])  # O(edges): N x N scans cost ms at N = 1000
+            out += pair_events(self.completed * self.period_s, self._edges, edges)
+            self._edges = edges
         self.events.extend(out)
         return out
 
     def snapshot(self, k: int) -> dict[str, Any]:
-        """Live metrics at tick k from what has arrived (agents without data are left out)."""
+        """Live metrics at tick k from what has arrived (agents without data are left out). On the
+        graph's edges and all pairs' distances once (pdist): a thousand robots cost a few ms, not the
+        N x N arrays' hundreds (the results' metrics are computed from the whole run at the end)."""
         k = max(0, min(k, self.steps - 1))
         have = ~np.isnan(self.q[k, :, 0])
         idx = np.flatnonzero(have)
         l = self.scenario.reference.shape.evaluate(np.array([k * self.period_s])).l[0]
-        adj = self.mutual(k)
-        sub = adj[np.ix_(idx, idx)]
-        i_val = float(formation_index(self.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
-        a, b = np.nonzero(sub)  # ordered pairs of the robots with data, as local indices
+        edges = sorted(mutual_pairs(self.listed[k]))
+        local = np.full(self.n, -1)
+        local[idx] = np.arange(idx.size)
+        pairs = np.array([(local[i], local[j]) for i, j in edges if have[i] and have[j]], dtype=np.int64)
+        pairs = pairs.reshape(-1, 2)
+        a, b = np.concatenate((pairs[:, 0], pairs[:, 1])), np.concatenate((pairs[:, 1], pairs[:, 0]))
+        i_val = formation_index_of_sample(self.q[k, idx, :2], l[idx]) if idx.size > 1 else 0.0
         law, g = self.scenario.law, self._gains
         c_pair = g.pair_sigma[idx[a], idx[b]]
         e, th = self.e[k, idx], self.theta_e[k, idx]
         v_val = lyapunov_on_edges(law, e, th, g.c_e[idx], a, b, c_pair) if idx.size else 0.0
-        comps = len(connected_components(sub)) if idx.size else 0
+        comps = component_count(idx.size, pairs) if idx.size else 0
         d_min, pair = closest_pair(self.q[k, idx, :2])
         return {
             "min_distance_m": d_min,
@@ -167,7 +175,7 @@ class Recorder:
             "I": i_val,
             "V": v_val,
             "components": comps,
-            "edges": [(int(a) + 1, int(b) + 1) for a, b in edge_list(adj)],
+            "edges": [(i + 1, j + 1) for i, j in edges],
             "e_norm": {str(i + 1): float(np.linalg.norm(self.e[k, i])) for i in idx},
         }
 
@@ -338,6 +346,18 @@ def loop_health(s: AgentState) -> dict[str, float]:
         "degree_exceeded": s.degree_exceeded,
         "ticks": s.tick + 1,
     }
+
+
+def formation_index_of_sample(p: np.ndarray, l: np.ndarray) -> float:
+    """I (3.54) of one sample, each unordered pair's distances once (scipy's pdist): the live
+    metrics' figure (equal to swarm.core.metrics.formation_index up to rounding)."""
+    return float(2.0 * np.sum((pdist(p) - pdist(l)) ** 2))
+
+
+def component_count(n: int, pairs: np.ndarray) -> int:
+    """Connected components of n robots joined by the undirected edges `pairs` (E, 2)."""
+    graph = coo_array((np.ones(pairs.shape[0], dtype=bool), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return int(connected_components(graph, directed=False)[0])
 
 
 def closest_pair(xy: np.ndarray) -> tuple[float, list[int]]:

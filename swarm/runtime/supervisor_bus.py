@@ -179,10 +179,12 @@ class SupervisorBus:
 
     def _on_state(self, sample: Sample) -> None:
         s = self.intake.decode(sample.key, sample.payload)
-        if s is None:
-            return
+        if s is not None:
+            self._take(s, sample.payload)
+
+    def _take(self, s: AgentState, payload: bytes) -> None:
         if self.mode == "realtime" and not self.clock.ready and s.tick >= 0:
-            self.watch.see(s, sample.payload, self.mono())  # a formation that runs already
+            self.watch.see(s, payload, self.mono())  # a formation that runs already
             self.changed.set()
             return
         if self.mode == "lockstep":
@@ -190,7 +192,7 @@ class SupervisorBus:
         else:
             admitted = self.intake.admit(s, self.mission_time() if self.clock.ready else None)
         if admitted:
-            self._accept(s, sample.payload)
+            self._accept(s, payload)
 
     def _on_log(self, sample: Sample) -> None:
         """Lockstep: an agent's states since its last log, each taken as if it came on its state key."""
@@ -205,9 +207,10 @@ class SupervisorBus:
         if len(msg.states) > MAX_LOG_STATES:
             self.dropped["oversized"] += 1
             return
-        key = self.keys.state(msg.agent)
-        for payload in msg.states:
-            self._on_state(Sample(key, payload))
+        for payload in msg.states:  # the sender is the log's: no key to parse per state
+            s = self.intake.decode_from(msg.agent, payload)
+            if s is not None:
+                self._take(s, payload)
 
     def _accept(self, s: AgentState, payload: bytes) -> None:
         if s.tick < 0 or self.mode == "lockstep":

@@ -79,3 +79,20 @@ def test_the_large_graph_paths_give_what_the_small_ones_do() -> None:
     law = LawConfig()
     dense = float(lyapunov(law, e, th, c_e, pair * a[..., None]))
     assert lyapunov_on_edges(law, e, th, c_e, i, j, pair[i, j]) == pytest.approx(dense, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 3, 7, 13, 64, 301])
+def test_the_sparse_edge_scan_equals_the_dense_one(n: int) -> None:
+    """true_pairs / mutual_pairs / pair_events (the supervisor's per-tick path at N = 1000) give
+    np.nonzero's pairs, mutual()'s edges and edge_events' events, in the same order."""
+    from swarm.core.graph import edge_events, edge_list, mutual, mutual_pairs, pair_events, true_pairs
+
+    rng = np.random.default_rng(n)
+    for density in (0.0, 0.02, 0.3, 1.0):
+        a, b = rng.random((n, n)) < density, rng.random((n, n)) < density
+        i, j = np.nonzero(a)
+        got_i, got_j = true_pairs(a)
+        assert got_i.tolist() == i.tolist() and got_j.tolist() == j.tolist()
+        assert mutual_pairs(a) == set(edge_list(mutual(a)))
+        assert pair_events(2.0, mutual_pairs(a), mutual_pairs(b)) == edge_events(2.0, mutual(a), mutual(b))
+        assert pair_events(0.0, None, mutual_pairs(b)) == edge_events(0.0, None, mutual(b))
