@@ -47,8 +47,18 @@ log = logging.getLogger("swarm.agent")
 LOG_TICKS = 64
 LOG_S = 0.02
 #: Realtime: the states go to the supervisor in a StateLog this often (a few per log, not one
-#: message per state: the supervisor of a thousand robots takes in hundreds of logs a second).
+#: message per state), and in larger formations less often (realtime_log_interval).
 LOG_REALTIME_S = 0.25
+#: Realtime: past this many robots the log interval grows with the formation, so the supervisor
+#: takes in at most ~1000 logs a second (each a Zenoh callback on its receive threads).
+LOG_FORMATION = 250
+LOG_REALTIME_MAX_S = 1.0
+
+
+def realtime_log_interval(robots: int) -> float:
+    """Seconds between a robot's StateLogs in realtime: LOG_REALTIME_S up to LOG_FORMATION robots,
+    then proportionally more, at most LOG_REALTIME_MAX_S (1 s at a thousand robots)."""
+    return min(LOG_REALTIME_MAX_S, LOG_REALTIME_S * max(1.0, robots / LOG_FORMATION))
 
 
 class Robots:
@@ -155,7 +165,7 @@ class Robots:
             self._cells.follow(self._own_cells(self.plants.pose))
             self._pubs = [self._cell_publisher(i) for i in self.ids]
         self._log_pubs = [self.bus.publisher(self.keys.log(i)) for i in self.ids]
-        self._log_every_s = LOG_S if lockstep else LOG_REALTIME_S
+        self._log_every_s = LOG_S if lockstep else realtime_log_interval(self.view.size)
         self._now = now
         for i in self.ids:
             self._handles.append(self.bus.queryable(self.keys.agent_perturb(i), _forward(soon, on_perturb, i)))
@@ -281,7 +291,7 @@ class Robots:
 
     def flush_log(self, due_only: bool = False) -> None:
         """Send each robot's states since its last log to the supervisor (due_only: only if LOG_TICKS
-        states are waiting or LOG_S (lockstep) / LOG_REALTIME_S (realtime) has passed)."""
+        states are waiting or LOG_S (lockstep) / realtime_log_interval (realtime) has passed)."""
         if not self._log_pubs or not self._logs[0]:
             return
         now = self._now()

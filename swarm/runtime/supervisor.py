@@ -31,6 +31,7 @@ from typing import Any
 from swarm.runtime.bus import Bus
 from swarm.runtime.messages import Clock
 from swarm.runtime.outcome import exit_code
+from swarm.runtime.robots import realtime_log_interval
 from swarm.runtime.stream import FLUSH_S
 from swarm.runtime.supervisor_bus import CLOCK_HZ, METRICS_HZ, SupervisorError, on_loop, request_perturbation
 from swarm.runtime.supervisor_disk import SupervisorDisk
@@ -46,8 +47,8 @@ ADOPT_WINDOW_S = 2.0
 GATHER_S = 0.5
 
 
-#: Realtime: at the mission's end, wait at most this long for the agents' last logs (they come
-#: every swarm.runtime.robots.LOG_REALTIME_S).
+#: Realtime: at the mission's end, wait at most this long past the log interval for the agents'
+#: last logs (they come every swarm.runtime.robots.realtime_log_interval).
 TAIL_WAIT_S = 1.0
 
 #: Lockstep: ticks granted per Tick message (swarm.runtime.messages.Tick).
@@ -306,7 +307,7 @@ class Supervisor(SupervisorDisk):
                     self.ran_to_end = True
                     # The agents' logs trail their states by up to LOG_REALTIME_S: take the last ones in.
                     last = self.recorder.steps - 1
-                    await self._wait(self._recorded_to(last), TAIL_WAIT_S)
+                    await self._wait(self._recorded_to(last), TAIL_WAIT_S + realtime_log_interval(self.scenario.size))
                     break
                 k_done = self.mission.completed_up_to((self.recorder.last_input_tick[a - 1] for a in self.alive), t)
                 if k_done is not None:
