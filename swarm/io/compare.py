@@ -15,7 +15,9 @@ nominal gains and in each variant; the measured numbers decide Section 6.5's fin
   own paths: max over them of max_t ||e_j(t)|| - ||e_j(t_p^-)|| (0 if they only converge);
 - settle times of max_i ||e_i|| and max ||sigma_ij|| (tolerance: the scenario's) in each phase;
 - control effort J = integral of sum_i (v_i^2 + omega_i^2) dt of the applied inputs, in
-  m^2/s + rad^2/s (the two terms are also kept apart in compare.json).
+  m^2/s + rad^2/s (the two terms are also kept apart in compare.json); omega_i is the robot's
+  turn rate: a car-like's v_i tan(phi_i) / l_i (5.1), not its steering rate, so that the laws
+  compare on one scale.
 """
 
 from __future__ import annotations
@@ -177,6 +179,18 @@ def _chunked(f: Callable[[slice], FloatArray], n: int) -> FloatArray:
     return np.concatenate([f(slice(a, min(a + _CHUNK, n))) for a in range(0, n, _CHUNK)])
 
 
+def turn_rates(run: Run, s: Scenario) -> np.ndarray:
+    """Each robot's turn rate theta' (T, N): the applied omega of a unicycle, v tan(phi) / l (5.1)
+    of a car-like (whose second input is its steering rate)."""
+    plants = s.plants()
+    rows = getattr(plants, "rows", None)
+    if rows is None or run.plant_state is None or not rows.carlike.any():
+        return run.omega_applied
+    car = rows.carlike
+    yaw = run.v_applied * np.tan(run.plant_state[..., 0]) / np.where(car, rows.wheelbase_m, 1.0)
+    return np.where(car[None, :], yaw, run.omega_applied)
+
+
 def measure(run: Run, s: Scenario, entry: str, variant: str) -> Measured:
     t, e = run.t, run.e
     T = t.size
@@ -188,7 +202,7 @@ def measure(run: Run, s: Scenario, entry: str, variant: str) -> Measured:
     tol = s.settle_tolerance_m
     held = np.diff(t, append=t[-1])  # each sample's input is held until the next (zero-order hold)
     v2 = float(np.sum(held[:, None] * run.v_applied**2))
-    w2 = float(np.sum(held[:, None] * run.omega_applied**2))
+    w2 = float(np.sum(held[:, None] * turn_rates(run, s) ** 2))
     numbers: dict[str, Any] = {
         "dt_s": s.dt_s,
         "tracks": s.law.tracks,

@@ -213,7 +213,7 @@ def markdown(
         "",
         "RMS over time (and robots) of ‖e_i‖ and of max_ij ‖σ_ij‖ (all pairs); I (3.54); excursion: after the "
         "first perturbation, the largest rise of an undisplaced robot's ‖e_j‖ over its value just before; "
-        "effort of the applied inputs in m²/s + rad²/s.",
+        "effort of the applied inputs in m²/s + rad²/s (ω: the turn rate, a car-like's v tan φ / l).",
         "",
         "## Section 6.5's findings, from these numbers",
         "",

@@ -268,9 +268,27 @@ def write_results(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write(out_dir / "trajectory.csv", lambda p: write_trajectory_csv(run, p, present))
+    atomic_write(out_dir / "proximity.csv", lambda p: write_proximity_csv(run, p))
     atomic_write(out_dir / "events.jsonl", events)
     atomic_write(out_dir / "scenario.json", lambda p: p.write_text(scenario.model_dump_json(indent=2) + "\n"))
     atomic_write(out_dir / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"))
+
+
+def write_proximity_csv(run: Run, path: Path) -> None:
+    """proximity.csv, a row per sample: t, the closest pair's distance and its robots (1-based), and
+    with the safety filter how many robots it changed the input of and how many it could not keep
+    every barrier for (empty without a filter)."""
+    d_min, pair = run.proximity()
+    active = None if run.safety_active is None else run.safety_active.sum(axis=1)
+    infeasible = None if run.safety_feasible is None else (~run.safety_feasible).sum(axis=1)
+    with path.open("w") as fh:
+        fh.write("t,min_distance_m,agent_a,agent_b,filter_active,filter_infeasible\n")
+        for k in range(run.t.size):
+            d = f"{d_min[k]:.9g}" if np.isfinite(d_min[k]) else ""
+            a, b = (int(pair[k, 0]) + 1, int(pair[k, 1]) + 1) if pair[k, 0] >= 0 else ("", "")
+            act = "" if active is None else int(active[k])
+            inf = "" if infeasible is None else int(infeasible[k])
+            fh.write(f"{run.t[k]:.9f},{d},{a},{b},{act},{inf}\n")
 
 
 def read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:

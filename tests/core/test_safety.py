@@ -5,6 +5,7 @@ neighbour motion within v_o, and robots thrown across each other keep d_s."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -291,3 +292,24 @@ def test_robots_thrown_across_each_other_keep_the_safety_distance(
         assert safe["infeasible"] == 0  # so the guarantee's premise held throughout
     assert safe["lookahead_min"] >= cfg.barrier_distance_m - 1e-9
     assert safe["d_min"] >= cfg.safety_distance_m
+
+
+def test_proximity_csv_records_the_closest_pair_and_the_filter_per_sample(tmp_path: Path) -> None:
+    """The results carry, per sample, the closest pair and what the filter did (summary.json the extremes)."""
+    import csv
+    import json
+
+    from swarm.cli import main
+
+    out = tmp_path / "crossing"
+    assert main(["simulate", "thesis-6.4-crossing", "--duration", "6", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "proximity.csv").open()))
+    assert len(rows) == 6001
+    d = [float(r["min_distance_m"]) for r in rows]
+    summary = json.loads((out / "summary.json").read_text())["proximity"]
+    k = int(np.argmin(d))
+    assert d[k] == pytest.approx(summary["min_pair_distance_m"], rel=1e-5)
+    assert [int(rows[k]["agent_a"]), int(rows[k]["agent_b"])] == summary["pair"]
+    active = [int(r["filter_active"]) for r in rows]
+    assert sum(a > 0 for a in active) / len(active) == pytest.approx(summary["safety"]["active_tick_share"], abs=1e-5)
+    assert max(active[:2000]) == 0 < max(active[2000:])  # the throw at 2 s makes it act
