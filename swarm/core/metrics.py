@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from swarm.core.errors import pairwise_coordination_errors
@@ -40,6 +41,17 @@ def _per_sample(fn: Callable[[FloatArray, FloatArray], Any], a: FloatArray, b: F
         return np.asarray(float(fn(a, b)))
     flat_a, flat_b = a.reshape(-1, *a.shape[-2:]), b.reshape(-1, *b.shape[-2:])
     return np.array([fn(x, y) for x, y in zip(flat_a, flat_b, strict=True)], dtype=float).reshape(a.shape[:-2])
+
+
+def closest_pair(xy: FloatArray) -> tuple[float, list[int]]:
+    """The smallest distance between two of the positions xy (M, 2) and the pair's indices, in
+    increasing order (-1.0 and [] for fewer than two): a k-d tree, O(M log M)."""
+    if xy.shape[0] < 2:
+        return -1.0, []
+    d, j = cKDTree(xy).query(xy, k=2)
+    i = int(np.argmin(d[:, 1]))
+    other = int(j[i, 1]) if int(j[i, 1]) != i else int(j[i, 0])  # two robots on one spot: either order
+    return float(d[i, 1]), sorted((i, other))
 
 
 def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:

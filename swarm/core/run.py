@@ -6,11 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray
-from swarm.core.metrics import LARGE_N
+from swarm.core.metrics import LARGE_N, closest_pair
 from swarm.core.step import Commands, Observation
 
 #: Pair distances (samples x pairs) computed at once when a whole run's closest pairs are found.
@@ -109,10 +108,7 @@ def closest_pairs(q: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
         return d_min, pair
     if n > LARGE_N:  # a k-d tree per sample: a thousand robots' run in seconds
         for k in range(t):
-            d, j = cKDTree(q[k, :, :2]).query(q[k, :, :2], k=2)
-            i = int(np.argmin(d[:, 1]))
-            other = int(j[i, 1]) if int(j[i, 1]) != i else int(j[i, 0])
-            d_min[k], pair[k] = d[i, 1], sorted((i, other))
+            d_min[k], pair[k] = closest_pair(q[k, :, :2])
         return d_min, pair
     iu, ju = np.triu_indices(n, 1)
     chunk = max(1, _PAIR_BUDGET // iu.size)

@@ -17,12 +17,10 @@ from typing import Any
 import numpy as np
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
-from scipy.spatial.distance import pdist
 
 from swarm.core.geometry import wrap_angle
 from swarm.core.graph import BoolArray, mutual, mutual_pairs, pair_events
-from swarm.core.metrics import lyapunov_on_edges
+from swarm.core.metrics import closest_pair, formation_index, lyapunov_on_edges
 from swarm.core.run import Run, forward_fill
 from swarm.core.schedule import steps_in
 from swarm.io.results import atomic_write, summarise, write_results
@@ -160,7 +158,7 @@ class Recorder:
         pairs = np.array([(local[i], local[j]) for i, j in edges if have[i] and have[j]], dtype=np.int64)
         pairs = pairs.reshape(-1, 2)
         a, b = np.concatenate((pairs[:, 0], pairs[:, 1])), np.concatenate((pairs[:, 1], pairs[:, 0]))
-        i_val = formation_index_of_sample(self.q[k, idx, :2], l[idx]) if idx.size > 1 else 0.0
+        i_val = float(formation_index(self.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
         law, g = self.scenario.law, self._gains
         c_pair = g.pair_sigma[idx[a], idx[b]]
         e, th = self.e[k, idx], self.theta_e[k, idx]
@@ -348,27 +346,10 @@ def loop_health(s: AgentState) -> dict[str, float]:
     }
 
 
-def formation_index_of_sample(p: np.ndarray, l: np.ndarray) -> float:
-    """I (3.54) of one sample, each unordered pair's distances once (scipy's pdist): the live
-    metrics' figure (equal to swarm.core.metrics.formation_index up to rounding)."""
-    return float(2.0 * np.sum((pdist(p) - pdist(l)) ** 2))
-
-
 def component_count(n: int, pairs: np.ndarray) -> int:
     """Connected components of n robots joined by the undirected edges `pairs` (E, 2)."""
     graph = coo_array((np.ones(pairs.shape[0], dtype=bool), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     return int(connected_components(graph, directed=False)[0])
-
-
-def closest_pair(xy: np.ndarray) -> tuple[float, list[int]]:
-    """The smallest distance between two of the positions xy (M, 2) and the pair's indices
-    (-1.0 and [] for fewer than two): a k-d tree, so a thousand robots cost little at 1 Hz."""
-    if xy.shape[0] < 2:
-        return -1.0, []
-    d, j = cKDTree(xy).query(xy, k=2)
-    i = int(np.argmin(d[:, 1]))
-    other = int(j[i, 1]) if int(j[i, 1]) != i else int(j[i, 0])  # two robots on one spot: either order
-    return float(d[i, 1]), sorted((i, other))
 
 
 def _chunks(ticks: int, n: int, budget: int = 4_000_000) -> list[slice]:

@@ -132,6 +132,47 @@ def test_metrics_message() -> None:
     assert m.progress == 0.0 and r.metrics(3, [], {}, "lockstep").progress == 1.0
 
 
+def test_metrics_carry_the_closest_pair_and_the_active_filters() -> None:
+    r = Recorder(scenario(), DT)
+    for s in [state(1, 1, 0, [2]), state(2, 1, 0, [1], safety_active=True), state(3, 1, 0, [])]:
+        r.receive(s)
+    m = r.metrics(0, {1, 2, 3}, {}, "lockstep")
+    assert (m.min_distance_m, m.min_pair, m.safety_active) == (1.0, [1, 2], [2])  # robots at x = 1, 2, 3
+    lone = Recorder(scenario(), DT)
+    lone.receive(state(1, 1, 0, []))
+    assert (lone.metrics(0, {1}, {}, "lockstep").min_distance_m, lone.metrics(0, {1}, {}, "lockstep").min_pair) == (
+        -1.0,
+        [],
+    )
+
+
+def test_live_metrics_equal_the_results_metrics_on_a_large_formation() -> None:
+    """Above 64 robots the live figures go through pdist and the graph's edges; they agree with
+    the dense N x N forms the results use for small formations (up to rounding)."""
+    from swarm.core.metrics import formation_index
+    from swarm.scenario.demo import lattice_demo
+
+    s = lattice_demo(n=100, duration_s=1.0)
+    r = Recorder(s, 0.05)
+    rng = np.random.default_rng(5)
+    xy = np.array([rb.initial[:2] for rb in s.robots]) + rng.normal(0, 0.01, (100, 2))
+    for i in range(100):
+        nbrs = [j + 1 for j in range(100) if j != i and np.hypot(*(xy[i] - xy[j])) < 0.6]
+        r.receive(AgentState(agent=i + 1, seq=1, tick=0, t=0.0, x=xy[i, 0], y=xy[i, 1], theta=0.0, e_x=0.01 * i,
+                             e_y=0.0, theta_e=0.0, input_tick=0, neighbours=nbrs))  # fmt: skip
+    m = r.metrics(0, set(range(1, 101)), {}, "realtime")
+    l = s.reference.shape.evaluate(np.array([0.0])).l[0]
+    dense = np.sum(
+        (np.linalg.norm(xy[:, None] - xy[None], axis=-1) - np.linalg.norm(l[:, None] - l[None], axis=-1)) ** 2
+    )
+    assert abs(m.I - dense) <= 1e-12 * dense
+    assert abs(m.I - float(formation_index(xy, l))) <= 1e-12 * dense
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(100) * 1e9
+    assert m.min_distance_m == pytest.approx(d.min(), rel=1e-12)
+    assert sorted(m.min_pair) == sorted(int(v) + 1 for v in np.unravel_index(np.argmin(d), d.shape))
+    assert len(m.edges) == int(np.sum(d < 0.6)) // 2 and m.components >= 1
+
+
 def test_run_and_files(tmp_path: Path) -> None:
     r = recorded()
     r.complete(99)
