@@ -49,6 +49,8 @@ LOG_S = 0.02
 #: Realtime: the states go to the supervisor in a StateLog this often (a few per log, not one
 #: message per state), and in larger formations less often (realtime_log_interval).
 LOG_REALTIME_S = 0.25
+#: Realtime: the desired states are evaluated for this many ticks ahead at once.
+DESIRED_AHEAD = 64
 #: Realtime: past this many robots the log interval grows with the formation, so the supervisor
 #: takes in at most ~1000 logs a second (each a Zenoh callback on its receive threads).
 LOG_FORMATION = 250
@@ -96,6 +98,7 @@ class Robots:
         self.last_safety: tuple[np.ndarray, np.ndarray] | None = None  # (active, feasible) of the last input
         self.e_rate: FloatArray | None = None  # (B, 2) e_i' of the tick (formations with car-likes)
         self.halted = False
+        self._desired: tuple[Any, int, DesiredStates] | None = None  # (core, first tick, desired states)
         self.last_tick = -1
         self.last_nbrs: list[list[int]] = [[] for _ in ids]
         self.candidates: list[set[int]] = [set() for _ in ids]
@@ -449,11 +452,20 @@ class Robots:
 
     # realtime
 
+    def _desired_at(self, k: int) -> tuple[DesiredStates, int]:
+        """The desired states of tick k (t_k = k * period) from a grid of DESIRED_AHEAD ticks
+        evaluated in one call, as lockstep windows do: the reference costs a fraction per tick."""
+        c = self._desired
+        if c is None or c[0] is not self.core or not c[1] <= k < c[1] + DESIRED_AHEAD:
+            c = (self.core, k, self.core.desired(np.arange(k, k + DESIRED_AHEAD) * self.view.period_s))
+            self._desired = c
+        return c[2], k - c[1]
+
     def realtime_tick(self, k: int, t: float, halted: bool = False) -> None:
         """One realtime tick; `halted`: the robots stand still (v = omega = 0) but keep publishing."""
         self.current_k = k
         self._perturb(t, k, [])
-        obs = self.core.observe(t, self.plants.state)
+        obs = self.core.observe(t, self.plants.state, *self._desired_at(k))
         self._drain()
         fresh = self.peers.fresh(t, self.options.max_age_s)
         heard = Heard.of(fresh, self.view.size, self._rates)
