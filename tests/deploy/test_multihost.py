@@ -11,6 +11,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -92,6 +94,17 @@ class Deployment:
             if self.watch.poll() is None:
                 self.watch.kill()
 
+    @contextmanager
+    def started(self) -> Iterator[None]:
+        """A block from the run's start (`wait_started`) on; whatever still runs after it is killed."""
+        try:
+            self.wait_started()
+            yield
+        finally:
+            for p in self.procs.values():
+                if p.poll() is None:
+                    p.kill()
+
     def finish(self, timeout: float) -> dict[str, int | None]:
         codes: dict[str, int | None] = {}
         codes["supervisor"] = self.procs["supervisor"].wait(timeout=timeout)
@@ -141,17 +154,12 @@ def check_reformed(d: Deployment, codes: dict[str, int | None], lost: set[int] |
 def test_partition_of_an_agent_host(tmp_path: Path) -> None:
     with NamespaceNet(["r", "a", "b", "s"]) as net:
         d = Deployment(net, tmp_path, duration=35.0)
-        try:
-            d.wait_started()
+        with d.started():
             time.sleep(12.0)
             net.link("a", up=False)
             time.sleep(5.0)
             net.link("a", up=True)
             codes = d.finish(timeout=120)
-        finally:
-            for p in d.procs.values():
-                if p.poll() is None:
-                    p.kill()
         events = d.events()
         cols = read_trajectory_csv(d.out / "trajectory.csv")
         silent = {a: silence(cols, a) for a in (1, 2, 3)}
@@ -187,18 +195,13 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
 def test_router_restart(tmp_path: Path) -> None:
     with NamespaceNet(["r", "a", "b", "s"]) as net:
         d = Deployment(net, tmp_path, duration=30.0)
-        try:
-            d.wait_started()
+        with d.started():
             time.sleep(10.0)
             d.procs["router"].send_signal(signal.SIGTERM)
             assert d.procs["router"].wait(timeout=30) == 0
             time.sleep(2.0)
             d.start_router()
             codes = d.finish(timeout=120)
-        finally:
-            for p in d.procs.values():
-                if p.poll() is None:
-                    p.kill()
         events = d.events()
         for agent in range(1, 7):
             left = [e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]]
@@ -228,8 +231,7 @@ def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) ->
     )
     with NamespaceNet(["r", "a", "b", "s"]) as net:
         d = Deployment(net, tmp_path, duration=35.0, secure=config)
-        try:
-            d.wait_started()
+        with d.started():
             time.sleep(4.0)
 
             def perturb_as(identity: str) -> subprocess.CompletedProcess[str]:
@@ -275,10 +277,6 @@ def test_secured_variant_refuses_agent_commands_and_strangers(tmp_path: Path) ->
             )
             assert p.returncode == 3 and "refused" in p.stdout, p.stdout + p.stderr
             codes = d.finish(timeout=120)
-        finally:
-            for proc in d.procs.values():
-                if proc.poll() is None:
-                    proc.kill()
         perturbations = [e for e in d.events() if e["kind"] == "perturbation" and e.get("source") == "command"]
         assert len(perturbations) == 1  # the operator's, not the agent's
         check_reformed(d, codes)

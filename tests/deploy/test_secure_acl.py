@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import subprocess
 import sys
 import threading
@@ -28,6 +27,7 @@ from typing import Any
 
 import pytest
 
+from ..runtime.harness import terminate
 from .netns import NamespaceNet, available
 
 REPO = Path(__file__).resolve().parents[2]
@@ -279,15 +279,7 @@ class Secured:
         return path.read_text(errors="replace") if path.exists() else ""
 
     def stop(self) -> None:
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        terminate(self.procs.values())
 
 
 def read_line(p: subprocess.Popen[bytes], tag: str, timeout: float) -> dict[str, Any] | None:

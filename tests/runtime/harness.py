@@ -13,7 +13,8 @@ import json
 import signal
 import subprocess
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -149,15 +150,7 @@ class Formation:
         return self.procs["supervisor"].wait(timeout=timeout)
 
     def stop(self) -> None:
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        terminate(self.procs.values())
         self.lifecycle.close()
 
     def summary(self) -> dict[str, Any]:
@@ -165,6 +158,20 @@ class Formation:
 
     def events(self) -> list[dict[str, Any]]:
         return [json.loads(line) for line in (self.out / "events.jsonl").read_text().splitlines() if line]
+
+
+def terminate(procs: Iterable[subprocess.Popen[Any]]) -> None:
+    """SIGTERM to every process still running, then wait up to 15 s for each; kill what is left."""
+    listed = list(procs)
+    for p in listed:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in listed:
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 def child_processes(pid: int) -> dict[int, list[str]]:
@@ -246,3 +253,19 @@ def launch_watched(
         lifecycle.close()
         raise
     return launch, lifecycle
+
+
+@contextmanager
+def launched(
+    out: Path, formation: str, *args: str, timeout: float = 120.0
+) -> Iterator[tuple[subprocess.Popen[str], Lifecycle]]:
+    """`launch_watched` for a block: at its end the Lifecycle is closed, and a launch still running
+    (the block failed before it exited) is killed."""
+    launch, lifecycle = launch_watched(out, formation, *args, timeout=timeout)
+    try:
+        yield launch, lifecycle
+    finally:
+        lifecycle.close()
+        if launch.poll() is None:
+            launch.kill()
+            launch.wait()

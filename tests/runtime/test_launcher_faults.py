@@ -16,7 +16,7 @@ import numpy as np
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
 
-from .harness import child_processes, launch_watched, recorded_states
+from .harness import child_processes, launched, recorded_states
 
 DURATION_S = 12.0
 KILL_AFTER_S = 3.0
@@ -33,10 +33,8 @@ def _pid_of_agent(launcher: int, agent: int) -> int:
 def test_kill_9_of_an_agent_restarts_it_where_its_robot_was_and_the_run_is_degraded(tmp_path: Path) -> None:
     out = tmp_path / "run"
     s = load_scenario("thesis-4.4")
-    launch, lifecycle = launch_watched(
-        out, s.formation, "thesis-4.4", "--mode", "realtime", "--duration", str(DURATION_S)
-    )
-    try:
+    args = ("thesis-4.4", "--mode", "realtime", "--duration", str(DURATION_S))
+    with launched(out, s.formation, *args) as (launch, lifecycle):
         time.sleep(KILL_AFTER_S)
         victim = _pid_of_agent(launch.pid, VICTIM)
         os.kill(victim, signal.SIGKILL)
@@ -45,11 +43,6 @@ def test_kill_9_of_an_agent_restarts_it_where_its_robot_was_and_the_run_is_degra
         new_pid = restarted.detail["pid"]
         assert new_pid != victim and _pid_of_agent(launch.pid, VICTIM) == new_pid
         stdout, stderr = launch.communicate(timeout=180)
-    finally:
-        lifecycle.close()
-        if launch.poll() is None:
-            launch.kill()
-            launch.wait()
     said = stdout + stderr
     assert child_processes(launch.pid) == {}
 
@@ -101,17 +94,11 @@ def test_kill_9_of_an_agent_restarts_it_where_its_robot_was_and_the_run_is_degra
 
 def _launch_and_kill_the_supervisor(out: Path, mode: str, duration_s: float) -> tuple[int, str]:
     s = load_scenario("thesis-4.4")
-    launch, lifecycle = launch_watched(out, s.formation, "thesis-4.4", "--mode", mode, "--duration", str(duration_s))
-    try:
+    with launched(out, s.formation, "thesis-4.4", "--mode", mode, "--duration", str(duration_s)) as (launch, _):
         time.sleep(2.0)
         (pid,) = (p for p, cmd in child_processes(launch.pid).items() if "agents.supervisor" in cmd)
         os.kill(pid, signal.SIGKILL)
         stdout, stderr = launch.communicate(timeout=180)
-    finally:
-        lifecycle.close()
-        if launch.poll() is None:
-            launch.kill()
-            launch.wait()
     assert child_processes(launch.pid) == {}
     return launch.returncode, stdout + stderr
 

@@ -14,7 +14,7 @@ import numpy as np
 from swarm.core.reference import desired_states
 from swarm.io.results import read_trajectory_csv
 
-from .harness import Formation, launch_watched, swarm_cmd
+from .harness import Formation, launched, swarm_cmd
 
 
 def processes_mentioning(text: str) -> list[int]:
@@ -33,16 +33,11 @@ def processes_mentioning(text: str) -> list[int]:
 
 def test_sigterm_to_launch_stops_everything_and_keeps_a_valid_recording(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    launch, lifecycle = launch_watched(out, "demo", "--duration", "60", timeout=90)
-    try:
+    with launched(out, "demo", "--duration", "60", timeout=90) as (launch, _):
         time.sleep(3.0)
         assert len(processes_mentioning(str(out))) >= 7  # supervisor + 6 agents
         launch.send_signal(signal.SIGTERM)
         stdout, stderr = launch.communicate(timeout=60)
-    finally:
-        lifecycle.close()
-        if launch.poll() is None:
-            launch.kill()
     assert launch.returncode == 130, stdout + stderr
     assert processes_mentioning(str(out)) == []
     summary = json.loads((out / "summary.json").read_text())
@@ -59,8 +54,7 @@ def test_launch_with_restart_never_stops_everything_when_an_agent_dies(tmp_path:
     """--restart never: the behaviour before restarts (tests/runtime/test_launcher_faults.py has
     the default, on-failure)."""
     out = tmp_path / "demo"
-    launch, lifecycle = launch_watched(out, "demo", "--duration", "60", "--restart", "never", timeout=90)
-    try:
+    with launched(out, "demo", "--duration", "60", "--restart", "never", timeout=90) as (launch, _):
         time.sleep(2.0)
         victim = [
             p
@@ -70,10 +64,6 @@ def test_launch_with_restart_never_stops_everything_when_an_agent_dies(tmp_path:
         assert victim
         os.kill(victim[0], signal.SIGKILL)
         stdout, stderr = launch.communicate(timeout=60)
-    finally:
-        lifecycle.close()
-        if launch.poll() is None:
-            launch.kill()
     assert launch.returncode == 1, stdout + stderr
     assert "agent-2 exited with -9" in stderr and "not restarted: --restart never" in stdout
     assert processes_mentioning(str(out)) == []

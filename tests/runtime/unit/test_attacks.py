@@ -79,40 +79,18 @@ def test_a_forged_clock_jump_is_refused(tmp_path: Path, clean: list[float]) -> N
     assert drops.get("clock_jump", 0) >= 4 * 21 and drops.get("foreign_run", 0) >= 4
 
 
+def robot_2_pulling(**fields: Any) -> AgentState:
+    """A forged state of robot 2 at the origin with large errors (what its neighbours would follow);
+    `fields`: the sequence number, tick and time that make it a forgery."""
+    return AgentState(agent=2, x=0.0, y=0.0, theta=0.0, e_x=5.0, e_y=5.0, theta_e=1.0, **fields)
+
+
 def test_a_state_from_the_future_does_not_hijack_a_robot(tmp_path: Path, clean: list[float]) -> None:
     async def attack(bus: MemoryBus, sup: Supervisor) -> None:
         await until(sup, 1.0)
-        forged = AgentState(
-            agent=2,
-            seq=10**12,
-            tick=5 * 10**10,
-            t=1e9,
-            x=0.0,
-            y=0.0,
-            theta=0.0,
-            e_x=5.0,
-            e_y=5.0,
-            theta_e=1.0,
-            candidates=[1, 3, 4],
-        )
+        forged = robot_2_pulling(seq=10**12, tick=5 * 10**10, t=1e9, candidates=[1, 3, 4])
         bus.put(KEYS.state(2), encode(forged))
-        bus.put(
-            KEYS.state(2),
-            encode(
-                AgentState(
-                    agent=2,
-                    seq=2**64 - 1,
-                    tick=60,
-                    t=sup.mission_time(),
-                    x=0.0,
-                    y=0.0,
-                    theta=0.0,
-                    e_x=5.0,
-                    e_y=5.0,
-                    theta_e=1.0,
-                )
-            ),
-        )
+        bus.put(KEYS.state(2), encode(robot_2_pulling(seq=2**64 - 1, tick=60, t=sup.mission_time())))
 
     drops = agent_drops(attacked(tmp_path, clean, attack))
     assert drops.get("future", 0) >= 3 and drops.get("seq_jump", 0) >= 3
