@@ -432,7 +432,9 @@ def test_a_formation_adopted_past_its_mission_end_is_stopped_and_not_completed(t
     # Stopped with the new run's id, once the agents had a chance to take its reference (these
     # scripted ones never do: the wait is bounded).
     stops = {a.stopped.run for a in s.agents.values() if a.stopped is not None}
-    assert stops == {s.sup.run_id} and took < 3.0
+    # The wait is 1 s of mission time; writing the results comes on top, in wall time x 20 here:
+    # 0.5-1.3 s quiet, 6.8 s with a load average of 14 (two test runs and a compare beside it).
+    assert stops == {s.sup.run_id} and took < 12.0
 
 
 def test_adoption_is_not_triggered_by_one_forged_state(tmp_path: Path) -> None:
