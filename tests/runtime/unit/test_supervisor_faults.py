@@ -433,7 +433,7 @@ def test_a_formation_adopted_past_its_mission_end_is_stopped_and_not_completed(t
     # scripted ones never do: the wait is bounded).
     stops = {a.stopped.run for a in s.agents.values() if a.stopped is not None}
     # The wait is 1 s of mission time; writing the results comes on top, in wall time x 20 here:
-    # 0.5-1.3 s quiet, 6.8 s with a load average of 14 (two test runs and a compare beside it).
+    # it took 6.8 s with a load average of 14 (two test runs and a compare beside it).
     assert stops == {s.sup.run_id} and took < 12.0
 
 
