@@ -48,14 +48,20 @@ COMMANDS = {
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
-        "8 hosts of 125 and the supervisor on 2 cores: a host spends ~3-5 ms of Python per tick on its own "
-        "robots (`host` row) plus ~10 µs per state heard from its cells (~225 per tick), and the supervisor "
-        "takes in 20 000 states/s (in 0.25 s logs); 250 robots hold 20 Hz with 0 % misses, 500 with 12 %"
+        "1000 robots in 8 hosts fill both cores (per-thread CPU from /proc: hosts 8 x ~21 %, supervisor "
+        "~30 %): a host's Python spends ~100 µs per robot-tick, half of it taking in 1.7 states per robot "
+        "per tick (its own robots through the bus and its border cells', ~8 µs each to decode and check), "
+        "the rest the choice, the core and 125 puts; the supervisor's live metrics and logs are no longer "
+        "the limit (320 -> 12 ms per Metrics, receive threads 29 -> 11 %)"
     ),
-    "agents per process, 50 Hz": "the same per-robot Python 2.5 times as often: 100 robots already miss 23 %",
+    "agents per process, 50 Hz": (
+        "the same per-robot Python 2.5 times as often: 100 robots in 4 hosts hold 50 Hz (0.7 % misses), 200 "
+        "in 8 fill the cores"
+    ),
     "one process per agent": (
-        "each agent process takes ~13 % of a core at 50 Hz (2.7 ms per 20 ms tick): the one-robot tick is "
-        "~0.4 ms, the rest wake-ups, Zenoh's threads and the kernel; 12 processes fill 2 cores (4.6 % misses)"
+        "each agent process takes ~14-16 % of a core at 50 Hz (~3 ms per 20 ms tick): the one-robot tick is "
+        "~0.4 ms, the rest wake-ups, Zenoh's threads and the kernel; 12 processes fill 2 cores (misses "
+        "6-45 % over four runs of this one command on 15 December, the machine's steal time varying)"
     ),
     "per-robot cost in a host": (
         "per robot: one encoded 29-field AgentState and its publication, the in-memory bus's key matching "
