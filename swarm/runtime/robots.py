@@ -94,7 +94,7 @@ class Robots:
         self.seq = 0
         self.last_v, self.last_w = np.zeros(b), np.zeros(b)
         self.last_u: tuple[FloatArray, FloatArray] = (np.zeros(b), np.zeros(b))  # what the plants took
-        self.last_applied: list[list[float]] = [[] for _ in ids]  # AgentState.applied of each robot
+        self.last_applied: list[list[float]] = [[] for _ in ids]  # AgentState.input_applied of each robot
         self.last_safety: tuple[np.ndarray, np.ndarray] | None = None  # (active, feasible) of the last input
         self.e_rate: FloatArray | None = None  # (B, 2) e_i' of the tick (formations with car-likes)
         self.halted = False
