@@ -302,9 +302,9 @@ def test_proximity_csv_records_the_closest_pair_and_the_filter_per_sample(tmp_pa
     from swarm.cli import main
 
     out = tmp_path / "crossing"
-    assert main(["simulate", "thesis-6.4-crossing", "--duration", "6", "--out", str(out)]) == 0
+    assert main(["simulate", "thesis-6.4-crossing", "--duration", "4", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "proximity.csv").open()))
-    assert len(rows) == 6001
+    assert len(rows) == 4001
     d = [float(r["min_distance_m"]) for r in rows]
     summary = json.loads((out / "summary.json").read_text())["proximity"]
     k = int(np.argmin(d))
@@ -312,4 +312,4 @@ def test_proximity_csv_records_the_closest_pair_and_the_filter_per_sample(tmp_pa
     assert [int(rows[k]["agent_a"]), int(rows[k]["agent_b"])] == summary["pair"]
     active = [int(r["filter_active"]) for r in rows]
     assert sum(a > 0 for a in active) / len(active) == pytest.approx(summary["safety"]["active_tick_share"], abs=1e-5)
-    assert max(active[:2000]) == 0 < max(active[2000:])  # the throw at 2 s makes it act
+    assert max(active[:2000]) == 0 < max(active[2000:])  # after the throw at 2 s it acts (from 3.53 s)

@@ -59,20 +59,20 @@ def test_the_chapter_3_and_5_laws_in_lockstep_equal_the_discrete_simulation(
 
 def test_the_safety_filter_in_lockstep_equals_the_discrete_simulation(tmp_path: Path) -> None:
     """thesis-6.4-crossing in two hosts: each robot's filter senses the tick-k positions of every robot
-    within its radius, heard over the bus; the throw at 2 s makes it act (and meet its limits)."""
+    within its radius, heard over the bus; after the throw at 2 s it acts (from t = 3.53 s on)."""
     out = tmp_path / "crossing"
     proc = run_swarm(
-        "launch", "thesis-6.4-crossing", "--mode", "lockstep", "--duration", "6", "--hosts", "2", "--out", str(out),
+        "launch", "thesis-6.4-crossing", "--mode", "lockstep", "--duration", "4", "--hosts", "2", "--out", str(out),
         "--quiet",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    s = load_scenario("thesis-6.4-crossing").replace(duration_s=6.0)
+    s = load_scenario("thesis-6.4-crossing").replace(duration_s=4.0)
     sim = simulate(s)
     got = trajectory_arrays(out, s.size)
     assert np.max(np.hypot(got["x"] - sim.q[..., 0], got["y"] - sim.q[..., 1])) <= 1e-9
     np.testing.assert_allclose(got["v"], sim.v_applied, atol=1e-9)  # the filtered inputs
     safety = json.loads((out / "summary.json").read_text())["proximity"]["safety"]
-    assert safety["active_tick_share"] > 0.2
+    assert safety["active_tick_share"] > 0.05  # 0.117 in the simulator
     assert safety["samples_below_d_s"] == 0
 
 

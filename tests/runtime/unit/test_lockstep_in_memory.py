@@ -36,14 +36,13 @@ def test_thesis_4_3_1_lockstep_equals_discrete(tmp_path: Path, hosts: list[list[
         ("thesis-6.2-dynamic", 0.5, [[1, 2], [3]]),
         ("thesis-6.2-carlike", 0.5, [[1], [2, 3]]),
         ("mixed-formation", 0.5, [[1, 4], [2], [3]]),
-        ("thesis-6.4-crossing", 2.3, [[1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12]]),
     ],
 )
 def test_every_chapter_s_laws_with_hosts_equal_discrete(
     tmp_path: Path, name: str, duration: float, hosts: list[list[int]]
 ) -> None:
-    """Forces and error rates on the wire (3.28), the second exchange of e_j' (car-likes, mixed),
-    the safety filter sensing the robots heard (crossing: the throw at 2 s makes it act)."""
+    """Forces and error rates on the wire (3.28), the second exchange of e_j' (car-likes, mixed); the
+    safety filter over real processes is tests/runtime/test_lockstep.py's."""
     s = load_scenario(name).replace(duration_s=duration)
     assert worst_difference(tmp_path, s, hosts) <= 1e-9
 
