@@ -136,6 +136,12 @@ class AgentNode:
         elif not self.mission.observe(msg.t, received_at):
             self.inbound.drop("clock_jump")
         else:
+            if self.halted and self.supervisor_lost_at is None:
+                # Our run's supervisor is back (its token and its clock: e.g. after a router restart
+                # that outlasted the grace); a new supervisor resumes them through its reference.
+                self.halted = False
+                log.info("agents %s: the supervisor of run %s is back: robots resume", self.ids, msg.run)
+                self._event("robots-resumed")
             self.changed.set()
 
     def _on_control(self, payload: bytes) -> None:

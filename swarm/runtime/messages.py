@@ -176,6 +176,7 @@ FAULTS = (
     "refused",
     "supervisor-lost",
     "robots-halted",
+    "robots-resumed",
     "agent-restarted",
     "supervisor-adopted",
     "agent-dropped",

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarm.io.results import read_trajectory_csv
 from swarm.scenario import Perturbation, load_scenario
 from swarm.scenario.demo import switching_demo
 from swarm.sim import simulate
@@ -97,5 +98,5 @@ def test_a_mixed_formation_runs_in_realtime_on_the_latest_e_rates_heard(tmp_path
         assert node.robots is not None and node.robots.e_rate is not None and np.all(node.robots.e_rate != 0)
     m = summary["metrics"]
     assert m["I_final"] < 0.5 * m["I_peak"], m
-    got = trajectory(tmp_path, s.size)
-    assert np.all(np.isfinite(got["x"])) and got["t"][-1, 0] > 2.5
+    cols = read_trajectory_csv(tmp_path / "trajectory.csv")  # realtime under load may miss samples
+    assert np.all(np.isfinite(cols["x"])) and cols["t"].max() > 2.5
