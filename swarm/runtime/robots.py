@@ -430,10 +430,6 @@ class Robots:
         ids = [[j for j, _ in row] for row in choice.chosen]
         self._act(tick.k, obs, nbrs, ids, self.view.period_s, sensed=choice.sensed)
 
-    def finish_lockstep(self, tick: Tick, obs: Observation) -> None:
-        """choose_lockstep then act_lockstep, for one-exchange formations (no second wait)."""
-        self.act_lockstep(tick, obs, self.choose_lockstep(tick, obs))
-
     def _sensed_at_tick(self, k: int, obs: Observation) -> Sensed:
         """The tick-k positions of the robots this node waited for and of its own robots: what each
         robot's safety filter sees (those within the sensing radius, by increasing id)."""
