@@ -60,8 +60,8 @@ def robot_state(
 
 
 def _beyond_chapter_4(r: Robots, b: int, obs: Observation) -> dict[str, Any]:
-    """The fields the Chapter 3 and 5 laws, car-likes and the safety filter add (swarm/core/step.py);
-    none for the Chapter 4 laws on unicycles, whose states stay as small as they were."""
+    """The fields the Chapter 3 and 5 laws, car-likes and the safety filter fill (swarm/core/step.py);
+    the Chapter 4 laws on unicycles leave them at their defaults (still encoded: 369 -> 450 B for a default state)."""
     out: dict[str, Any] = {}
     if obs.state is not None and obs.state.shape[1] > 3:
         out["extra"] = obs.state[b, 3:].tolist()
