@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,8 +16,10 @@ from scipy.spatial.distance import pdist
 
 from swarm.core.errors import pairwise_coordination_errors
 from swarm.core.geometry import FloatArray
-from swarm.core.graph import BoolArray
 from swarm.core.laws import LawConfig
+
+if TYPE_CHECKING:  # run imports this module
+    from swarm.core.run import AdjacencySeries
 
 IntArray = NDArray[np.int64]
 
@@ -140,9 +142,9 @@ def settle_time(t: FloatArray, signal: FloatArray, tolerance: float, t_from: flo
     return float(ts[above[-1] + 1] - t_from)
 
 
-def edge_counts(adjacency: BoolArray) -> FloatArray:
+def edge_counts(adjacency: AdjacencySeries) -> FloatArray:
     """Undirected edges at each sample: (T, N, N) -> (T,)."""
-    return np.sum(adjacency, axis=(-1, -2)) / 2
+    return adjacency.sum(axis=(-1, -2)) / 2
 
 
 def rounded(x: float | None, digits: int = 6) -> float | None:

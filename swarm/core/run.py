@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Protocol, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +17,27 @@ from swarm.core.step import Commands, Observation
 _PAIR_BUDGET = 2_000_000
 
 
+class AdjacencySeries(Protocol):
+    """A run's adjacency, (T, N, N) bool, as its readers use it: one sample or a run of samples
+    at a time, and the entries of each sample counted (edge_counts). A dense (T, N, N) array is
+    one; so is swarm.runtime.listings.SparseAdjacency, which holds each sample's true entries and
+    builds the arrays asked for (a thousand robots' 900 samples would be 900 MB dense).
+    """
+
+    @property
+    def shape(self) -> tuple[int, ...]: ...
+
+    def __len__(self) -> int: ...
+
+    @overload
+    def __getitem__(self, key: int, /) -> BoolArray: ...  # sample k: (N, N)
+
+    @overload
+    def __getitem__(self, key: slice, /) -> BoolArray: ...  # samples k0:k1: (m, N, N)
+
+    def sum(self, axis: int | tuple[int, ...] | None = None) -> Any: ...  # axis=(-1, -2): (T,) counts
+
+
 @dataclass
 class Run:
     """Samples at times t (T,) for N robots. Arrays are (T, N, ...).
@@ -23,7 +45,9 @@ class Run:
     The optional fields default to None: `plant_state` (T, N, W - 3) holds the plants' states
     beyond the pose (car-likes' phi, dynamic unicycles' v, omega); `safety_*` (T, N) what the
     safety filter did; `min_distance` (T,) and `min_pair` (T, 2) (0-based robot indices) the
-    closest pair at each sample (`finish` computes them from q).
+    closest pair at each sample (`finish` computes them from q). `adjacency` is any
+    AdjacencySeries: a (T, N, N) bool array (what `allocate` makes, the only kind `record` writes
+    to), or a sparse stand-in for one (a large distributed recording).
     """
 
     t: FloatArray
@@ -36,7 +60,7 @@ class Run:
     omega: FloatArray
     v_applied: FloatArray
     omega_applied: FloatArray
-    adjacency: BoolArray  # (T, N, N)
+    adjacency: AdjacencySeries  # (T, N, N)
     events: list[dict[str, object]] = field(default_factory=list)
     plant_state: FloatArray | None = None
     safety_active: BoolArray | None = None
@@ -57,7 +81,9 @@ class Run:
         self.e[k], self.theta_e[k] = obs.e, obs.theta_e
         self.v[k], self.omega[k] = cmd.v, cmd.omega
         self.v_applied[k], self.omega_applied[k] = cmd.v_applied, cmd.omega_applied
-        self.adjacency[k] = adjacency
+        dense = self.adjacency
+        assert isinstance(dense, np.ndarray), "a Run is recorded into as allocated: dense"
+        dense[k] = adjacency
         if self.plant_state is not None and obs.state is not None:
             self.plant_state[k] = obs.state[:, 3:]
         if self.safety_active is not None and cmd.safety is not None:

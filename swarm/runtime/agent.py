@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.exceptions import SwarmError
+from swarm.runtime import heap
 from swarm.runtime.bus import Bus, Sample
 from swarm.runtime.clock import LocalClock, MissionClock, RealClock
 from swarm.runtime.drivers import RealtimeDriver, run_lockstep
@@ -395,6 +396,7 @@ class AgentNode:
             raise AgentRefused("the supervisor's reference was not valid (see the log)")
         robots = self.robots
         robots.declare(self._soon, self._on_state, self._on_perturb, self.local.now)
+        heap.settle()
         robots.hello()
         waker = asyncio.ensure_future(self._wake_on_stop())
         try:

@@ -14,6 +14,7 @@ still open when it closes.
 from __future__ import annotations
 
 import asyncio
+import functools
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -121,6 +122,7 @@ class Bus(Protocol):
     def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None: ...
 
 
+@functools.lru_cache(maxsize=1 << 16)
 def key_matches(expr: str, key: str) -> bool:
     """Whether a key expression (chunks, '*' one chunk, '**' any number) matches a concrete key."""
     return _match(expr.split("/"), key.split("/"))
@@ -189,6 +191,7 @@ class MemoryNetwork:
 
     def __init__(self) -> None:
         self.subs: list[tuple[str, Callable[[Sample], None]]] = []
+        self._routes: dict[str, list[Callable[[Sample], None]]] = {}  # key -> its subscribers' callbacks
         self.queryables: list[tuple[str, Callable[[Query], None]]] = []
         self.tokens: list[str] = []
         self.watchers: list[tuple[str, Callable[[Sample], None]]] = []
@@ -196,6 +199,23 @@ class MemoryNetwork:
 
     def session(self) -> MemoryBus:
         return MemoryBus(self)
+
+    def add_sub(self, entry: tuple[str, Callable[[Sample], None]]) -> None:
+        self.subs.append(entry)
+        self._routes.clear()
+
+    def remove_sub(self, entry: tuple[str, Callable[[Sample], None]]) -> None:
+        if entry in self.subs:
+            self.subs.remove(entry)
+            self._routes.clear()
+
+    def routes(self, key: str) -> list[Callable[[Sample], None]]:
+        """The callbacks of the subscriptions matching a key, in subscription order (cached until
+        the subscriptions change; a put delivers to the list it started with, as the old snapshot)."""
+        cbs = self._routes.get(key)
+        if cbs is None:
+            cbs = self._routes[key] = [cb for expr, cb in self.subs if key_matches(expr, key)]
+        return cbs
 
 
 class MemoryBus:
@@ -217,9 +237,8 @@ class MemoryBus:
     def put(self, key: str, payload: bytes) -> None:
         self.net.puts += 1
         sample = Sample(key, payload)
-        for expr, cb in list(self.net.subs):
-            if key_matches(expr, key):
-                cb(sample)
+        for cb in self.net.routes(key):
+            cb(sample)
 
     def publisher(self, key: str) -> Publisher:
         p = Publisher(lambda payload: self.put(key, payload), lambda: None)
@@ -228,15 +247,14 @@ class MemoryBus:
 
     def subscribe(self, key_expr: str, callback: Callable[[Sample], None]) -> Handle:
         entry = (key_expr, callback)
-        self.net.subs.append(entry)
-        h = Handle(lambda: self._remove(self.net.subs, entry))
-        return self._track(h)
+        self.net.add_sub(entry)
+        return self._track(Handle(lambda: self.net.remove_sub(entry)))
 
     def inbox(self, key_expr: str, capacity: int = 4096) -> Inbox:
         ring = _Ring(capacity)
         entry = (key_expr, ring.push)
-        self.net.subs.append(entry)
-        box = Inbox(capacity, lambda: self._remove(self.net.subs, entry), ring.drain)
+        self.net.add_sub(entry)
+        box = Inbox(capacity, lambda: self.net.remove_sub(entry), ring.drain)
         self._track(box)
         return box
 

@@ -36,10 +36,15 @@ class CellListener:
     def __init__(self, subscribe: Callable[[Cell], Handle]) -> None:
         self._subscribe = subscribe
         self.subs: dict[Cell, Handle] = {}
+        self._own: set[Cell] = set()
 
     def follow(self, cells: Iterable[Cell]) -> None:
+        own = set(cells)
+        if own == self._own:  # no robot changed cells: most ticks
+            return
+        self._own = own
         want: set[Cell] = set()
-        for c in cells:
+        for c in own:
             want |= cells_around(c)
         for c in want - self.subs.keys():
             self.subs[c] = self._subscribe(c)
@@ -50,6 +55,7 @@ class CellListener:
         for h in self.subs.values():
             h.close()
         self.subs.clear()
+        self._own = set()
 
 
 class CellPublisher:

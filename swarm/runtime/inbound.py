@@ -45,10 +45,15 @@ class Inbound:
             self._reported_at[reason] = now
             self.on_refused(reason, n)
 
-    def decode(self, kind: type[M], payload: bytes) -> M | None:
+    def decoder(self, kind: type[Any]) -> Decoder:
+        """The strict decoder of one message type (its decode raises Dropped: count it with drop)."""
         dec = self._decoders.get(kind)
         if dec is None:
             dec = self._decoders[kind] = Decoder(kind)
+        return dec
+
+    def decode(self, kind: type[M], payload: bytes) -> M | None:
+        dec = self.decoder(kind)
         try:
             msg: M = dec.decode(payload)
         except Dropped as exc:

@@ -77,28 +77,21 @@ class StateIntake:
     def admit(self, s: AgentState, now: float | None, last_tick: int | None = None) -> bool:
         """Whether to record s, at supervisor mission time `now` (None: not known yet, no time check)
         with ticks up to `last_tick` issued (lockstep; None: no tick check). True moves the sequence."""
-        last = self.last_seq.get(s.agent)
-        reason = None
-        if last is not None and s.seq == last:
-            reason = "duplicate"
-        elif last is not None and s.seq < last:
-            reason = "stale"
-        elif last is not None and s.seq - last > self.max_seq_step:
-            reason = "seq_jump"
+        agent, seq = s.agent, s.seq
+        last = self.last_seq.get(agent)
+        reason = None  # this runs for every state: the common case in a lookup and a few comparisons
+        if last is not None and (seq <= last or seq - last > self.max_seq_step):
+            reason = "duplicate" if seq == last else "stale" if seq < last else "seq_jump"
         elif s.tick >= 0:
-            reason = self._when(s, now, last_tick)
+            if (last_tick is not None and s.tick > last_tick) or (now is not None and s.t > now + self.window_s):
+                reason = "future"
+            elif s.t < -self.window_s:
+                reason = "past"
         if reason is not None:
             self.dropped[reason] += 1
             return False
-        self.last_seq[s.agent] = s.seq
+        self.last_seq[agent] = seq
         return True
-
-    def _when(self, s: AgentState, now: float | None, last_tick: int | None) -> str | None:
-        if last_tick is not None and s.tick > last_tick:
-            return "future"
-        if now is not None and s.t > now + self.window_s:
-            return "future"
-        return "past" if s.t < -self.window_s else None
 
     def take(self, key: str, payload: bytes, now: float | None, last_tick: int | None = None) -> AgentState | None:
         s = self.decode(key, payload)

@@ -275,7 +275,7 @@ class Decoder:
             if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
                 return False
         if self._lists is not None:
-            floats = [v for lst in self._lists(msg) for v in lst]
-            if floats and not math.isfinite(sum(floats)) and not all(map(math.isfinite, floats)):
+            lists = self._lists(msg)
+            if not math.isfinite(sum(map(sum, lists))) and not all(math.isfinite(v) for lst in lists for v in lst):
                 return False
         return not self._walk or all(_all_finite(getattr(msg, f)) for f in self._walk)

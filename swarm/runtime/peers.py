@@ -11,9 +11,12 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from itertools import chain
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from swarm.core.step import Neighbours, in_range_of
 from swarm.runtime.messages import AgentState
@@ -61,8 +64,10 @@ class PeerTable:
 
     def accept(self, s: AgentState) -> str | None:
         """File a decoded state; returns a drop reason, "repeat" for a harmless repeat, or None."""
-        peer = self.peers.setdefault(s.agent, Peer())
-        latest = peer.latest
+        peer = self.peers.get(s.agent)
+        if peer is None:
+            peer = self.peers[s.agent] = Peer()
+        latest = peer.history[-1] if peer.history else None
         if s.seq == peer.last_seq and latest is not None and latest.tick == s.tick:
             return "repeat"  # a cell crossing puts the same state on both cells
         if s.seq <= peer.last_seq:
@@ -158,9 +163,13 @@ class Heard:
         rows = np.array([(s.x, s.y, s.e_x, s.e_y, s.theta_e, s.t, s.theta) for s in states], dtype=float)
         rows = rows.reshape(-1, 7)
         lists = np.zeros((len(states), n + 1), dtype=bool)
-        for k, s in enumerate(states):
-            c = [i for i in s.candidates if 0 < i <= n]
-            lists[k, c] = True
+        lens = [len(s.candidates) for s in states]
+        if sum(lens):
+            row = np.repeat(np.arange(len(states)), lens)
+            # as floats: a hostile sender's ids may not fit in int64 (they fail the range test)
+            col = np.fromiter(chain.from_iterable(s.candidates for s in states), dtype=float, count=sum(lens))
+            ok = (col > 0) & (col <= n)
+            lists[row[ok], col[ok].astype(np.int64)] = True
         ids = np.array([s.agent for s in states], dtype=np.int64)
         error_rate = e_rate = None
         if rates:
@@ -174,6 +183,32 @@ def padded(values: list[float], width: int) -> list[float]:
     return values if len(values) == width else [0.0] * width
 
 
+#: Below this many robot x peer pairs every pair is tested; above, a k-d tree finds those in range.
+DENSE_PAIRS = 4096
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """Robot-peer pairs of a node's realtime tick: robot b (row of the node) with heard peer k
+    (index into Heard), sorted by (b, k), so each robot's peers come by increasing id."""
+
+    b: NDArray[np.int64]
+    k: NDArray[np.int64]
+
+    @staticmethod
+    def empty() -> Pairs:
+        return Pairs(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+
+    def keep(self, mask: NDArray[np.bool_]) -> Pairs:
+        return Pairs(self.b[mask], self.k[mask])
+
+    def per_robot(self, values: NDArray[Any], robots: int) -> list[list[Any]]:
+        """values (one per pair) split into each robot's list."""
+        ends = np.searchsorted(self.b, np.arange(1, robots + 1)).tolist()
+        flat = values.tolist()
+        return [flat[a:z] for a, z in zip([0, *ends[:-1]], ends, strict=True)]
+
+
 def realtime_choice(
     own: NDArray[np.int64],
     own_xy: NDArray[np.float64],
@@ -182,38 +217,55 @@ def realtime_choice(
     may: NDArray[np.bool_],
     radius_m: float | None,
     hyst_m: float,
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """(candidates, chosen), each (B, K), for B robots (ids `own`) and K heard peers.
+) -> tuple[Pairs, Pairs]:
+    """(candidates, chosen) of B robots (ids `own`) among K heard peers, as pairs.
 
     Range graph (radius_m set): candidates by the range rule with hysteresis on `was` (B, N + 1,
-    the previous candidates by id); chosen = candidates that list the robot back (mutual).
-    Fixed graph: candidates = chosen = the heard peers each robot may couple with (`may`, B x N + 1).
+    the previous candidates by id); chosen = candidates that list the robot back (mutual). Every
+    pair's distance is swarm.core.step.in_range_of's arithmetic on that pair alone; a k-d tree
+    only narrows which pairs are tested (those within R + h, with a margin). Fixed graph:
+    candidates = chosen = the heard peers each robot may couple with (`may`, B x N + 1).
     """
-    others = heard.ids[None, :] != own[:, None]
     if radius_m is None:
-        chosen = may[:, heard.ids] & others
+        b, k = np.nonzero(may[:, heard.ids] & (heard.ids[None, :] != own[:, None]))
+        chosen = Pairs(b, k)
         return chosen, chosen
-    cand = (
-        in_range_of(own_xy, np.broadcast_to(heard.xy, (own.size, *heard.xy.shape)), was[:, heard.ids], radius_m, hyst_m)
-        & others
-    )
-    return cand, cand & heard.lists[:, own].T
+    near = _near_pairs(own_xy, heard.xy, radius_m + hyst_m)
+    near = near.keep(heard.ids[near.k] != own[near.b])
+    at = (own_xy[near.b], heard.xy[near.k][:, None], was[near.b, heard.ids[near.k]][:, None])  # each pair a 1 x 1 block
+    ok = in_range_of(*at, radius_m, hyst_m)
+    cand = near.keep(ok[:, 0])
+    return cand, cand.keep(heard.lists[cand.k, own[cand.b]])
 
 
-def slots(chosen: NDArray[np.bool_], heard: Heard) -> tuple[Neighbours, list[list[int]]]:
+def _near_pairs(own_xy: NDArray[np.float64], xy: NDArray[np.float64], reach_m: float) -> Pairs:
+    """Every (robot, peer) pair closer than reach_m (and some a little farther), sorted by (b, k)."""
+    if own_xy.shape[0] * xy.shape[0] <= DENSE_PAIRS:
+        b, k = np.nonzero(np.ones((own_xy.shape[0], xy.shape[0]), dtype=bool))
+        return Pairs(b, k)
+    found = cKDTree(own_xy).sparse_distance_matrix(cKDTree(xy), reach_m * (1 + 1e-9) + 1e-12, output_type="ndarray")
+    b, k = found["i"].astype(np.int64), found["j"].astype(np.int64)
+    order = np.lexsort((k, b))
+    return Pairs(b[order], k[order])
+
+
+def slots(chosen: Pairs, robots: int, heard: Heard) -> tuple[Neighbours, list[list[int]]]:
     """The chosen peers as compact neighbour slots (ids in increasing order) and as id lists."""
-    kmax = int(chosen.sum(axis=1).max(initial=0))
-    order = np.argsort(~chosen, axis=1, kind="stable")[:, :kmax]
-    used = np.take_along_axis(chosen, order, axis=1)
-    index = np.where(used, heard.ids[order] - 1, -1)
-    error_rate = None if heard.error_rate is None else heard.error_rate[order] * used[..., None]
-    e_rate = None if heard.e_rate is None else heard.e_rate[order] * used[..., None]
-    nbrs = Neighbours(
-        index,
-        heard.e[order] * used[..., None],
-        heard.theta_e[order] * used,
-        heard.theta[order] * used,
-        error_rate,
-        e_rate,
-    )
-    return nbrs, [[int(j) + 1 for j in row[row >= 0]] for row in index]
+    counts = np.bincount(chosen.b, minlength=robots)
+    kmax = int(counts.max(initial=0))
+    pos = np.arange(chosen.b.size) - (np.cumsum(counts) - counts)[chosen.b]
+    at = (chosen.b, pos)
+    index = np.full((robots, kmax), -1, dtype=np.int64)
+    index[at] = heard.ids[chosen.k] - 1
+
+    def fill(values: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+        if values is None:
+            return None
+        out = np.zeros((robots, kmax, *values.shape[1:]))
+        out[at] = values[chosen.k]
+        return out
+
+    e, theta_e, theta = fill(heard.e), fill(heard.theta_e), fill(heard.theta)
+    assert e is not None and theta_e is not None
+    nbrs = Neighbours(index, e, theta_e, theta, fill(heard.error_rate), fill(heard.e_rate))
+    return nbrs, chosen.per_robot(heard.ids[chosen.k], robots)

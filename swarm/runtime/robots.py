@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,18 +27,18 @@ from swarm.core.plants import halt_inputs
 from swarm.core.reference import DesiredStates
 from swarm.core.step import Neighbours, Observation
 from swarm.runtime.bus import Bus, Handle, Sample
-from swarm.runtime.cells import Cell, CellListener, CellPublisher, cell_of
+from swarm.runtime.cells import Cell, CellListener, CellPublisher
 from swarm.runtime.clock import MissionClock
 from swarm.runtime.formation import FormationView
 from swarm.runtime.handoff import Handoff, Stamped
 from swarm.runtime.health import Health
 from swarm.runtime.inbound import Inbound
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, StateLog, Tick, encode
-from swarm.runtime.peers import Heard, PeerTable, in_range, padded, realtime_choice, slots
+from swarm.runtime.messages import AgentState, Dropped, StateLog, Tick, encode
+from swarm.runtime.peers import Heard, Pairs, PeerTable, in_range, padded, realtime_choice, slots
 from swarm.runtime.perturbations import Perturbations
 from swarm.runtime.reach import lockstep_required
-from swarm.runtime.states import robot_state
+from swarm.runtime.states import tick_states
 from swarm.runtime.trust import state_problem
 
 log = logging.getLogger("swarm.agent")
@@ -101,7 +101,8 @@ class Robots:
         self._desired: tuple[Any, int, DesiredStates] | None = None  # (core, first tick, desired states)
         self.last_tick = -1
         self.last_nbrs: list[list[int]] = [[] for _ in ids]
-        self.candidates: list[set[int]] = [set() for _ in ids]
+        self.candidates: list[Collection[int]] = [set() for _ in ids]  # each robot's range candidates
+        self._was_of: tuple[list[Collection[int]], np.ndarray] | None = None
         self.nbr_age_max = np.zeros(b)
         self.perturbations = Perturbations(keys, inbound, options.max_perturbation_m)
         self.waiting: tuple[int, int, set[int]] | None = None  # lockstep: (tick, stage, ids still missing)
@@ -194,8 +195,8 @@ class Robots:
         return CellPublisher(lambda c: self.bus.publisher(self.keys.cell_state(c, i)))
 
     def _own_cells(self, q: np.ndarray) -> list[Cell]:
-        assert self.view.cell_m is not None
-        return [cell_of((float(x), float(y)), self.view.cell_m) for x, y in q[:, :2]]
+        assert self.view.cell_m is not None  # cell_of's arithmetic, for all robots at once
+        return [(cx, cy) for cx, cy in np.floor(q[:, :2] / self.view.cell_m).astype(np.int64).tolist()]
 
     def close(self) -> None:
         self.flush_log()
@@ -214,31 +215,42 @@ class Robots:
                 self.arrived()
 
     def take_state(self, key: str, payload: bytes, received_at: float | None) -> None:
-        sender = self.keys.agent_of(key)
-        msg = self.inbound.decode(AgentState, payload)
-        if msg is None:
-            return
-        if sender is None or msg.agent != sender or not 1 <= msg.agent <= self.view.size:
-            self.inbound.drop("unknown_sender")
-            return
-        now_t = self.mission.now() if self.mission.ready else None
-        problem = state_problem(msg, self.view.mode, now_t, self.current_k, self.view.period_s)
-        if problem:
-            self.inbound.drop(problem)
-            return
-        reason = self.peers.accept(msg)
-        if reason is not None:
-            if reason != "repeat":
-                self.inbound.drop(reason)
-            return
-        if msg.agent in self.index:  # a robot of this node, heard through the bus like any other
-            self._arrival(msg)
-            return
-        self.health.rx_count += 1
-        if msg.sent_at > 0 and self.mission.ready:
-            arrived = self.mission.now() if received_at is None else self.mission.at(received_at)
-            self.health.rx_latency.append(arrived - msg.sent_at)
-        self._arrival(msg)
+        self.take_states(((key, payload, received_at),))
+
+    def take_states(self, items: Iterable[tuple[str, bytes, float | None]]) -> None:
+        """File received states (key, payload, arrival time or None): decode, check (sender =
+        key, swarm/runtime/trust.py), keep in the peer table; every refusal counted by reason.
+        One pass over a burst: what is the same for every state is looked up once."""
+        agent_of, decode, drop = self.keys.agent_of, self.inbound.decoder(AgentState).decode, self.inbound.drop
+        accept, own, health, mission = self.peers.accept, self.index, self.health, self.mission
+        size, mode, k, period = self.view.size, self.view.mode, self.current_k, self.view.period_s
+        now_t = mission.now() if mission.ready else None
+        for key, payload, received_at in items:
+            sender = agent_of(key)
+            try:
+                msg = decode(payload)
+            except Dropped as exc:
+                drop(exc.reason)
+                continue
+            if sender is None or msg.agent != sender or not 1 <= sender <= size:
+                drop("unknown_sender")
+                continue
+            problem = state_problem(msg, mode, now_t, k, period)
+            if problem:
+                drop(problem)
+                continue
+            reason = accept(msg)
+            if reason is not None:
+                if reason != "repeat":
+                    drop(reason)
+                continue
+            if sender not in own:  # a robot of this node is heard through the bus like any other
+                health.rx_count += 1
+                if msg.sent_at > 0 and now_t is not None:
+                    arrived = now_t if received_at is None else mission.at(received_at)
+                    health.rx_latency.append(arrived - msg.sent_at)
+            if self.waiting is not None:
+                self._arrival(msg)
 
     def _arrival(self, msg: AgentState) -> None:
         """Lockstep: cross the sender off the tick's missing set."""
@@ -249,12 +261,10 @@ class Robots:
                 self.arrived()
 
     def _drain(self) -> None:
-        for key, payload, at in self._stamped.drain():
-            self.take_state(key, payload, at)
+        self.take_states(self._stamped.drain())
         for box in self._inboxes:
             if not box.closed:
-                for s in box.drain():
-                    self.take_state(s.key, s.payload, None)
+                self.take_states((s.key, s.payload, None) for s in box.drain())
 
     def queue_perturbation(self, agent: int, query: Any) -> None:
         now_t = self.mission.now() if self.mission.ready else self.current_k * self.view.period_s
@@ -272,20 +282,16 @@ class Robots:
         cells = self._own_cells(obs.q) if self.view.cell_m is not None else None
         if cells is not None and self._cells is not None and stage == 0:
             self._cells.follow(cells)
-        dropped = dict(self.inbound.dropped)
-        for b, i in enumerate(self.ids):
-            self.seq += 1
-            msg = robot_state(self, b, i, k, t, obs, figures, sent_at, dropped, cells[b] if cells is not None else None)
-            if stage:
-                msg.stage = stage
+        pubs, logs, log = self._pubs, self._logs, bool(self._log_pubs) and stage == 0
+        for b, msg in enumerate(tick_states(self, k, t, obs, figures, sent_at, cells, stage)):
             payload = encode(msg)
-            if self._log_pubs and stage == 0:
-                self._logs[b].append(payload)
-            pub = self._pubs[b]
+            if log:
+                logs[b].append(payload)
             if cells is None:
-                pub.put(payload)
+                pubs[b].put(payload)
             else:
-                pub.put(payload, cells[b])
+                pubs[b].put(payload, cells[b])
+        self.seq += len(self.ids)
 
     def hello(self) -> None:
         """State at tick -1: ready for tick 0."""
@@ -392,6 +398,7 @@ class Robots:
         senses). A two-exchange formation then publishes its e_i' and waits for the neighbours'
         (missing_at says whose are still missing); act_lockstep finishes the tick."""
         self.waiting = None
+        self._was_of = None  # the candidates change in place below
         chosen = []
         for b in range(len(self.ids)):
             got = {j: s for j in self._required[b] & self.peers.alive if (s := self.peers.at_tick(j, tick.k))}
@@ -448,6 +455,16 @@ class Robots:
 
     # realtime
 
+    def _was(self) -> np.ndarray:
+        """The previous candidates as (B, N + 1) booleans by id (kept from the last realtime tick)."""
+        c = self._was_of
+        if c is not None and c[0] is self.candidates:
+            return c[1]
+        was = np.zeros((len(self.ids), self.view.size + 1), dtype=bool)
+        for b, ids in enumerate(self.candidates):
+            was[b, list(ids)] = True
+        return was
+
     def _desired_at(self, k: int) -> tuple[DesiredStates, int]:
         """The desired states of tick k (t_k = k * period) from a grid of DESIRED_AHEAD ticks
         evaluated in one call, as lockstep windows do: the reference costs a fraction per tick."""
@@ -466,19 +483,27 @@ class Robots:
         fresh = self.peers.fresh(t, self.options.max_age_s)
         heard = Heard.of(fresh, self.view.size, self._rates)
         rg = self.view.range
-        was = np.zeros((len(self.ids), self.view.size + 1), dtype=bool)
-        for b, c in enumerate(self.candidates):
-            was[b, list(c)] = True
+        b = len(self.ids)
         cand, chosen = realtime_choice(
-            self._own, obs.q[:, :2], heard, was, self._may, rg.radius_m if rg else None, rg.hysteresis_m if rg else 0.0
+            self._own,
+            obs.q[:, :2],
+            heard,
+            self._was(),
+            self._may,
+            rg.radius_m if rg else None,
+            rg.hysteresis_m if rg else 0.0,
         )
-        self.candidates = [set(heard.ids[row].tolist()) for row in cand]
+        self.candidates = [row for row in cand.per_robot(heard.ids[cand.k], b)]  # by increasing id
+        was = np.zeros((b, self.view.size + 1), dtype=bool)
+        was[cand.b, heard.ids[cand.k]] = True
+        self._was_of = (self.candidates, was)
         if halted:
-            chosen = np.zeros_like(chosen)
-        ages = np.where(chosen, t - heard.t[None, :], np.nan)
-        self.nbr_age_max = np.nan_to_num(np.nanmax(ages, axis=1, initial=0.0))
-        self.health.nbr_ages.extend(ages[chosen].tolist())
-        nbrs, nbr_ids = slots(chosen, heard)  # with the latest e_j' heard, if the law steers on them
+            chosen = Pairs.empty()
+        ages = t - heard.t[chosen.k]
+        self.nbr_age_max = np.zeros(b)
+        np.maximum.at(self.nbr_age_max, chosen.b, ages)
+        self.health.nbr_ages.extend(ages.tolist())
+        nbrs, nbr_ids = slots(chosen, b, heard)  # with the latest e_j' heard, if the law steers on them
         sensed = None
         if self.view.safety is not None:
             at = {int(j): n for n, j in enumerate(heard.ids)}

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from swarm.runtime import heap
 from swarm.runtime.bus import Bus
 from swarm.runtime.messages import Clock
 from swarm.runtime.outcome import exit_code
@@ -362,6 +363,7 @@ class Supervisor(SupervisorDisk):
                 self._put(self.keys.reference, self.reference_message())
                 adopt = await self._join_or_adopt()
                 if not self.stop.is_set():
+                    heap.settle()
                     how = "adopted: the" if adopt else f"all {self.scenario.size} agents ready;"
                     log.info("supervisor: %s %s run starts", how, self.mode)
                     await (self._run_lockstep() if self.mode == "lockstep" else self._run_realtime(adopt))

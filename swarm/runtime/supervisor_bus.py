@@ -207,24 +207,43 @@ class SupervisorBus:
         if len(msg.states) > MAX_LOG_STATES:
             self.dropped["oversized"] += 1
             return
-        for payload in msg.states:  # the sender is the log's: no key to parse per state
-            s = self.intake.decode_from(msg.agent, payload)
-            if s is not None:
-                self._take(s, payload)
+        agent, decode = msg.agent, self.intake.decode_from  # the sender is the log's: no key to parse per state
+        if self.mode == "realtime" and not self.clock.ready:  # states before the run: each as _take does
+            for payload in msg.states:
+                if (s := decode(agent, payload)) is not None:
+                    self._take(s, payload)
+            return
+        # The mission time once per log: lockstep's moves only when the run loop completes a tick,
+        # realtime's by the microseconds this loop takes. Otherwise each state as _take, _accept take it.
+        now = self.mission_time()
+        last_tick = self.issued_k if self.mode == "lockstep" else None
+        admit, record = self.intake.admit, self._record
+        taken = False
+        for payload in msg.states:
+            if (s := decode(agent, payload)) is not None and admit(s, now, last_tick):
+                record(s, payload, now)
+                taken = True
+        if taken:
+            self.changed.set()
 
     def _accept(self, s: AgentState, payload: bytes) -> None:
-        if s.tick < 0 or self.mode == "lockstep":
-            self.roster.report(s.agent, s.tick)  # tick < 0: hello, ready for tick 0
-        if s.tick >= 0 and self.clock.ready:
-            self.last_state_t[s.agent] = self.mission_time()
-            self.revision_of[s.agent] = s.ref_revision
-            if self.roster.heard(s.agent):
-                self._event("agent-resumed", [s.agent], t=min(s.t, self.mission_time()))
+        self._record(s, payload, self.mission_time())
+        self.changed.set()
+
+    def _record(self, s: AgentState, payload: bytes, now: float) -> None:
+        """Record an admitted state, heard at mission time `now` (the clock's, if it is ready)."""
+        agent, tick = s.agent, s.tick
+        if tick < 0 or self.mode == "lockstep":
+            self.roster.report(agent, tick)  # tick < 0: hello, ready for tick 0
+        if tick >= 0 and self.clock.ready:
+            self.last_state_t[agent] = now
+            self.revision_of[agent] = s.ref_revision
+            if self.roster.heard(agent):
+                self._event("agent-resumed", [agent], t=min(s.t, now))
         if (drops := self.recorder.receive(s)) is not None:
-            self._event("messages-dropped", [s.agent], counts=drops)
+            self._event("messages-dropped", [agent], counts=drops)
         if self.stream is not None:
             self.stream.state(payload, s.t)
-        self.changed.set()
 
     def _on_alive(self, sample: Sample) -> None:
         agent = self.keys.agent_of(sample.key)

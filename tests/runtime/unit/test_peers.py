@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from swarm.runtime.agent import AgentOptions
 from swarm.runtime.bus import MemoryNetwork
@@ -84,7 +85,7 @@ def test_a_silent_peer_is_dropped_after_the_data_age_limit_and_a_one_sided_one_n
     robots.bus.put(keys.state(2), encode(state(2, 1, 0.0, near, [1])))
     robots.bus.put(keys.state(3), encode(state(3, 1, 0.0, near, [2])))
     robots.realtime_tick(0, 0.0)
-    assert robots.candidates[0] == {2, 3}
+    assert set(robots.candidates[0]) == {2, 3}
     assert robots.last_nbrs == [[2]]
     # Robot 2 falls silent: still used while its last state is within the data-age limit ...
     k = int(MAX_AGE / 0.02)
@@ -96,14 +97,22 @@ def test_a_silent_peer_is_dropped_after_the_data_age_limit_and_a_one_sided_one_n
     assert np.isfinite(robots.last_v).all()
 
 
-def test_the_batched_realtime_choice_equals_the_per_robot_rule() -> None:
-    """All B robots at once (arrays) choose exactly what each robot alone would (sets)."""
+@pytest.mark.parametrize("dense_pairs", [0, 10**9])  # the k-d tree narrowing, and every pair tested
+def test_the_batched_realtime_choice_equals_the_per_robot_rule(
+    dense_pairs: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """All B robots at once (pairs) choose exactly what each robot alone would (sets)."""
+    from swarm.runtime import peers
     from swarm.runtime.peers import Heard, in_range, realtime_choice, slots
 
+    monkeypatch.setattr(peers, "DENSE_PAIRS", dense_pairs)
     rng = np.random.default_rng(3)
     n, radius, hyst = 30, 0.8, 0.1
-    for _ in range(20):
+    for trial in range(40):
         xy = rng.uniform(0, 3, (n, 2))
+        if trial % 4 == 0:  # pairs at exactly R and R + h: the rule's edges, not the tree's
+            xy[1] = xy[0] + [radius, 0.0]
+            xy[2] = xy[0] + [0.0, radius + hyst]
         fresh = {
             j: state(
                 j,
@@ -116,19 +125,26 @@ def test_the_batched_realtime_choice_equals_the_per_robot_rule() -> None:
             if rng.random() < 0.8
         }
         own = np.array(sorted(rng.choice(np.arange(1, n + 1), 5, replace=False)), dtype=np.int64)
+        if trial % 4 == 0:
+            own = np.unique(np.concatenate([own, [1]]))
         prev = [set(rng.choice(np.arange(1, n + 1), 4, replace=False).tolist()) for _ in own]
         was = np.zeros((own.size, n + 1), dtype=bool)
         for b, c in enumerate(prev):
             was[b, list(c)] = True
         heard = Heard.of(fresh, n)
         cand, chosen = realtime_choice(own, xy[own - 1], heard, was, np.zeros_like(was), radius, hyst)
-        nbrs, ids = slots(chosen, heard)
+        nbrs, ids = slots(chosen, own.size, heard)
+        cands = cand.per_robot(heard.ids[cand.k], own.size)
         for b, i in enumerate(own):
             others = {j: s for j, s in fresh.items() if j != i}
             want = in_range((float(xy[i - 1, 0]), float(xy[i - 1, 1])), others, prev[b], radius, hyst)
-            assert set(heard.ids[cand[b]].tolist()) == want
+            assert set(cands[b]) == want and cands[b] == sorted(want)
             assert ids[b] == sorted(mutual_candidates(int(i), want, others))
             assert [int(j) + 1 for j in nbrs.index[b] if j >= 0] == ids[b]
+            for slot, j in enumerate(ids[b]):  # each slot holds that neighbour's own numbers
+                assert nbrs.e[b, slot].tolist() == [fresh[j].e_x, fresh[j].e_y]
+                assert nbrs.theta_e[b, slot] == fresh[j].theta_e
+            assert not nbrs.e[b, len(ids[b]) :].any()
 
 
 def test_the_supervisors_roster_makes_peers_live_unless_their_token_was_seen_going() -> None:

@@ -69,7 +69,7 @@ def test_steps_and_grid() -> None:
 def test_mutual_edges_are_what_both_ends_listed() -> None:
     r = recorded()
     assert r.mutual(0).tolist() == [[False, True, False], [True, False, False], [False, False, False]]
-    assert (r.mutual(1) == mutual(r.listed[1])).all()
+    assert (r.mutual(1) == mutual(r.listing(1))).all()
     assert r.mutual(1)[1, 2] and r.mutual(1)[2, 1] and not r.mutual(1)[0].any()
 
 
@@ -178,7 +178,7 @@ def test_run_and_files(tmp_path: Path) -> None:
     r.complete(99)
     run, present = r.to_run()
     assert run.t.tolist() == [0.0, DT, 2 * DT]
-    assert (run.adjacency == mutual(r.listed[:3])).all()
+    assert (run.adjacency == mutual(np.stack([r.listing(k) for k in range(3)]))).all()
     assert present.tolist() == [[True, True, True], [True, True, True], [True, True, False]]
     assert run.q[2, 2, 0] == 3.0  # forward-filled from tick 1
     summary = r.write(tmp_path, "lockstep", "completed", {})
