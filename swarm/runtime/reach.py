@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from swarm.runtime.cells import cell_of, cells_around
 from swarm.runtime.formation import FormationView
 from swarm.runtime.peers import PeerTable
@@ -56,3 +58,58 @@ def lockstep_required(
         if math.hypot(known[0] - xy[0], known[1] - xy[1]) <= reach:
             out.add(j)
     return out
+
+
+def required_in_cells(
+    ids: list[int], k: int, xy: np.ndarray, jumps: dict[int, float], view: FormationView, peers: PeerTable
+) -> list[set[int]]:
+    """lockstep_required for B robots (ids, positions xy (B, 2)) at once, partitioned keys: the same
+    sets, from the same arithmetic per pair (the rule's Python loop over B x K pairs was most of a
+    1000-robot lockstep tick)."""
+    rg, sensing = view.range, view.safety
+    assert rg is not None and rg.cell_m is not None
+    alive = peers.alive
+    if k > 2:
+        heard = [j for j in peers.peers if j in alive]
+    else:
+        heard = [j for j in range(1, view.size + 1) if j in alive]
+    if not heard:
+        return [set() for _ in ids]
+    radius = rg.radius_m + rg.hysteresis_m
+    if sensing is not None:
+        radius = max(radius, sensing.sensing_radius_m)
+    has_k, known, at, unheard = [], [], [], []
+    for j in heard:
+        peer = peers.peers.get(j)
+        s = None if peer is None else peer.at_tick(k)
+        has_k.append(s is not None)
+        s = s if s is not None else (peer.before(k) if peer is not None else None)
+        unheard.append(s is None)
+        if s is not None:
+            known.append((s.x, s.y))
+            at.append(s.tick)
+        else:  # not heard yet (its hello may predate our subscriptions): its scenario start
+            x0, y0, _ = view.scenario.robots[j - 1].initial
+            known.append((x0, y0))
+            at.append(-1)
+    j_ids = np.array(heard, dtype=np.int64)
+    own = np.array(ids, dtype=np.int64)
+    kxy, at_j = np.array(known, dtype=float), np.array(at, dtype=np.int64)
+    may = j_ids[None, :] != own[:, None]
+    if sensing is None:  # only robots it may couple with
+        adj = view.gains.adjacency
+        if adj is not None:
+            may &= adj[own[:, None] - 1, j_ids[None, :] - 1].astype(bool)
+    # a peer last heard before tick k, in a cell around the robot's, within reach since then
+    heard_cells = np.floor(kxy / rg.cell_m)
+    own_cells = np.floor(xy / rg.cell_m)
+    near_cell = (np.abs(heard_cells[None, :, :] - own_cells[:, None, :]) <= 1).all(axis=-1) | np.array(unheard)
+    reach = radius + 2 * view.limits.v_max_m_s * view.period_s * (k - at_j)
+    jump_j = np.array([jumps.get(int(j), 0.0) for j in j_ids])
+    jump_i = np.array([jumps.get(i, 0.0) for i in ids])
+    reach = reach[None, :] + (jump_j[None, :] + jump_i[:, None])
+    # numpy's hypot and math.hypot may differ in the last bit: a hair more reach waits for a superset
+    dist = np.hypot(kxy[None, :, 0] - xy[:, None, 0], kxy[None, :, 1] - xy[:, None, 1])
+    within = near_cell & (at_j >= k - 2)[None, :] & (dist <= reach * (1 + 1e-12))
+    need = may & (np.array(has_k)[None, :] | within)
+    return [set(j_ids[row].tolist()) for row in need]

@@ -37,7 +37,7 @@ from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, Dropped, StateLog, Tick, encode
 from swarm.runtime.peers import Heard, Pairs, PeerTable, in_range, padded, realtime_choice, slots
 from swarm.runtime.perturbations import Perturbations
-from swarm.runtime.reach import lockstep_required
+from swarm.runtime.reach import lockstep_required, required_in_cells
 from swarm.runtime.states import tick_states
 from swarm.runtime.trust import state_problem
 
@@ -378,7 +378,7 @@ class Robots:
         obs = self.core.observe(tick.t, self.plants.state, desired, sample)
         self._publish(tick.k, tick.t, obs)
         jumps = {a: math.hypot(dx, dy) for a, dx, dy in tick.perturbations}
-        self._required = [self._required_for(b, tick.k, obs, jumps) for b in range(len(self.ids))]
+        self._required = self._required_at(tick.k, obs, jumps)
         need = set().union(*self._required) & self.peers.alive
         self.waiting = (tick.k, 0, {j for j in need if self.peers.at_tick(j, tick.k) is None})
         return obs
@@ -386,12 +386,18 @@ class Robots:
     def missing_at(self, tick: Tick) -> set[int]:
         return set() if self.waiting is None else self.waiting[2]
 
-    def _required_for(self, b: int, k: int, obs: Observation, jumps: dict[int, float]) -> set[int]:
-        """Robots whose tick-k state robot b waits for (swarm/runtime/reach.py)."""
+    def _required_at(self, k: int, obs: Observation, jumps: dict[int, float]) -> list[set[int]]:
+        """Robots whose tick-k state each robot waits for (swarm/runtime/reach.py)."""
         rg = self.view.range
-        if rg is not None and rg.cell_m is not None and k > 2:
+        if rg is None or rg.cell_m is None:
+            xy = obs.q[:, :2].tolist()
+            return [
+                lockstep_required(i, k, (x, y), jumps, self.view, self.peers)
+                for i, (x, y) in zip(self.ids, xy, strict=True)
+            ]
+        if k > 2:
             self.peers.forget_silent(k)  # only robots heard lately can matter
-        return lockstep_required(self.ids[b], k, (float(obs.q[b, 0]), float(obs.q[b, 1])), jumps, self.view, self.peers)
+        return required_in_cells(self.ids, k, obs.q[:, :2], jumps, self.view, self.peers)
 
     def choose_lockstep(self, tick: Tick, obs: Observation) -> Choice:
         """Each robot's neighbours from the tick-k states (and, with the safety filter, the robots it
