@@ -95,7 +95,11 @@ class Inbox(Handle):
 
 
 class Bus(Protocol):
-    def publisher(self, key: str) -> Publisher: ...
+    def publisher(self, key: str, block: bool = False) -> Publisher:
+        """block: when the send queue is full, wait for room instead of dropping the message
+        (lockstep, where every state and log is waited for); the default drops (realtime: the
+        next state supersedes it)."""
+        ...
 
     def put(self, key: str, payload: bytes) -> None: ...
 
@@ -240,7 +244,7 @@ class MemoryBus:
         for cb in self.net.routes(key):
             cb(sample)
 
-    def publisher(self, key: str) -> Publisher:
+    def publisher(self, key: str, block: bool = False) -> Publisher:
         p = Publisher(lambda payload: self.put(key, payload), lambda: None)
         self._track(p)
         return p

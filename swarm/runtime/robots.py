@@ -63,6 +63,14 @@ def realtime_log_interval(robots: int) -> float:
     return min(LOG_REALTIME_MAX_S, LOG_REALTIME_S * max(1.0, robots / LOG_FORMATION))
 
 
+def lockstep_log_interval(robots: int) -> float:
+    """Seconds (of wall time) between a robot's StateLogs in lockstep, at most: LOG_S, or in larger
+    formations enough that the supervisor takes in ~LOG_FORMATION * 4 logs a second (1 s at a
+    thousand robots: per-tick logs of 1000 robots kept its Zenoh receive threads at a third of a
+    core). LOG_TICKS and the end of each granted window still flush sooner."""
+    return max(LOG_S, min(LOG_REALTIME_MAX_S, robots / (4 * LOG_FORMATION)))
+
+
 class Robots:
     def __init__(
         self,
@@ -163,13 +171,13 @@ class Robots:
         self._subscribe = subscribe
         if self.view.cell_m is None:
             self._follow_graph()
-            self._pubs = [self.bus.publisher(self.keys.state(i)) for i in self.ids]
+            self._pubs = [self.bus.publisher(self.keys.state(i), block=lockstep) for i in self.ids]
         else:
             self._cells = CellListener(lambda c: subscribe(self.keys.cell_states(c)))
             self._cells.follow(self._own_cells(self.plants.pose))
-            self._pubs = [self._cell_publisher(i) for i in self.ids]
-        self._log_pubs = [self.bus.publisher(self.keys.log(i)) for i in self.ids]
-        self._log_every_s = LOG_S if lockstep else realtime_log_interval(self.view.size)
+            self._pubs = [self._cell_publisher(i, lockstep) for i in self.ids]
+        self._log_pubs = [self.bus.publisher(self.keys.log(i), block=lockstep) for i in self.ids]
+        self._log_every_s = lockstep_log_interval(self.view.size) if lockstep else realtime_log_interval(self.view.size)
         self._now = now
         for i in self.ids:
             self._handles.append(self.bus.queryable(self.keys.agent_perturb(i), _forward(soon, on_perturb, i)))
@@ -191,8 +199,8 @@ class Robots:
         for key in set(self._flat) - want:
             self._flat.pop(key).close()
 
-    def _cell_publisher(self, i: int) -> CellPublisher:
-        return CellPublisher(lambda c: self.bus.publisher(self.keys.cell_state(c, i)))
+    def _cell_publisher(self, i: int, block: bool) -> CellPublisher:
+        return CellPublisher(lambda c: self.bus.publisher(self.keys.cell_state(c, i), block))
 
     def _own_cells(self, q: np.ndarray) -> list[Cell]:
         assert self.view.cell_m is not None  # cell_of's arithmetic, for all robots at once

@@ -75,8 +75,9 @@ class ZenohBus:
         _forget_on_close(h, self._handles)
         return h
 
-    def publisher(self, key: str) -> Publisher:
-        pub = self.session.declare_publisher(key)
+    def publisher(self, key: str, block: bool = False) -> Publisher:
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        pub = self.session.declare_publisher(key, congestion_control=congestion)
         h = Publisher(pub.put, pub.undeclare)
         _forget_on_close(h, self._handles)
         return h
