@@ -1,10 +1,11 @@
 """The raw baseline: plain zenoh-python on this machine, no swarm code, for every runtime figure's ratio.
 
-swarm bench baseline [all|steps|pingpong] [--points 100@20 500@20 1000@20 200@50] [--seconds 5]
+swarm bench baseline [all|steps|pingpong|ring] [--points 100@20 500@20 1000@20 200@50] [--seconds 5]
                      [--samples 2000] [--topology peer|router] [--phase aligned|spread]
-                     [--subscribe channel|callback|neighbours] [--json FILE]
+                     [--subscribe channel|callback|neighbours] [--processes 2] [--json FILE]
 
-steps: N asyncio "agents" at R Hz each, split over two processes (agent i in process i mod 2)
+steps: N asyncio "agents" at R Hz each, split over two processes (agent i in process i mod 2;
+--processes P: over P, 0 for one process per agent, the raw analogue of `swarm launch` without hosts)
 connected over tcp/127.0.0.1 with swarm's embedded peer config (no multicast scouting). Each agent
 has its own declared publisher and puts a payload of one encoded `AgentState`'s size; its
 neighbours are i ± 1 (in the other process: real network traffic) and i ± 2 (the same process).
@@ -17,18 +18,23 @@ At its tick an agent reads its 4 neighbours' latest states (their put time, for 
 puts its own. Ticks follow swarm's realtime driver: t_k = k * period for every agent at once (as
 swarm's agents on the mission clock; --phase spread spreads them over the period); a tick that
 starts a whole period late skips those periods and one that ends after t_k + period is a miss.
-Measured after a warm-up: steps per second over both processes, deadline misses (% of the ticks
+Measured after a warm-up: steps per second over all the processes, deadline misses (% of the ticks
 scheduled), wake-up lateness, neighbour data age, CPU (cores, Zenoh's threads included).
 
 pingpong: two processes, one echoing the other's puts of the same payload size; one-way latency
 = round trip / 2, p50 and p99.
 
+ring: raw lockstep, the exchange of thesis-6.4's lockstep run without its law or supervisor: 12
+agents on a ring (each coupling with i ± 1), in 12 processes and in one; at tick k every agent
+puts its tick-k state and waits for its two neighbours' (blocking receives on Zenoh FIFO
+channels, publishers with blocking congestion control); wall time per tick after 200 ticks.
+
 --topology router puts a third process in Zenoh router mode between them (the agents' processes
 as its clients): every message then crosses two links.
 
-The workers (`python -m swarm.bench.baseline _steps|_ping|_pong|_router ...`) import only the
+The workers (`python -m swarm.bench.baseline _steps|_ping|_pong|_ring|_router ...`) import only the
 standard library and zenoh. The runtime benchmarks run a short part of this in their own
-invocation (swarm/bench/common.py: baseline_steps, baseline_pingpong).
+invocation (swarm/bench/common.py: baseline_steps, baseline_pingpong, baseline_ring).
 """
 
 from __future__ import annotations
@@ -125,11 +131,18 @@ def _worker_steps(a: argparse.Namespace) -> int:
     pubs = {i: session.declare_publisher(keys[i]) for i in mine}
     pad = bytes(max(0, a.size - _STAMP.size))
 
-    # Ready once this process has heard the other agent process (its declarations came first).
+    # Ready once this process has heard every other agent process (their declarations came first).
+    others: set[str] = set()
     heard = threading.Event()
-    hello_sub = session.declare_subscriber(
-        f"{a.prefix}/hello/*", lambda s: heard.set() if not str(s.key_expr).endswith(f"/{me}") else None
-    )
+
+    def on_hello(s: Any) -> None:
+        who = str(s.key_expr).rsplit("/", 1)[-1]
+        if who != str(me):
+            others.add(who)
+            if len(others) >= procs - 1:
+                heard.set()
+
+    hello_sub = session.declare_subscriber(f"{a.prefix}/hello/*", on_hello)
     hello = session.declare_publisher(f"{a.prefix}/hello/{me}")
     start_line: list[str] = []
     reader = threading.Thread(target=lambda: start_line.append(sys.stdin.readline()), daemon=True)
@@ -278,6 +291,69 @@ def _worker_ping(a: argparse.Namespace) -> int:
     return 0
 
 
+def _worker_ring(a: argparse.Namespace) -> int:
+    """Raw lockstep: N agents on a ring, agent i in process i mod P. At tick k each process puts
+    its agents' tick-k states, then waits for every tick-k state its agents couple with (i ± 1):
+    blocking receives on one FIFO channel per key, no Python thread, no event loop."""
+    import zenoh
+
+    n, me, procs = a.n, a.index, a.procs
+    mine = [i for i in range(n) if i % procs == me]
+    need = sorted({(i + d) % n for i in mine for d in (-1, 1)})
+    session = _session_for(a)
+    subs = {j: session.declare_subscriber(f"{a.prefix}/r/{j}", zenoh.handlers.FifoChannel(1024)) for j in need}
+    block = zenoh.CongestionControl.BLOCK
+    pubs = [session.declare_publisher(f"{a.prefix}/r/{i}", congestion_control=block) for i in mine]
+    tick = struct.Struct("<q")
+    pad = bytes(max(0, a.size - tick.size))
+    others: set[str] = set()
+    heard = threading.Event()
+
+    def on_hello(s: Any) -> None:
+        who = str(s.key_expr).rsplit("/", 1)[-1]
+        if who != str(me):
+            others.add(who)
+            if len(others) >= procs - 1:
+                heard.set()
+
+    hello_sub = session.declare_subscriber(f"{a.prefix}/hello/*", on_hello)
+    hello = session.declare_publisher(f"{a.prefix}/hello/{me}")
+    start_line: list[str] = []
+    reader = threading.Thread(target=lambda: start_line.append(sys.stdin.readline()), daemon=True)
+    reader.start()
+    said = False
+    while reader.is_alive():
+        hello.put(b"hi")
+        if (heard.is_set() or procs == 1) and not said:
+            _say("READY")
+            said = True
+        reader.join(0.05)
+    hello_sub.undeclare()
+    if not start_line or not start_line[0].startswith("START"):
+        session.close()
+        return 1
+    last = dict.fromkeys(need, -1)
+    warm, total = a.warmup_ticks, a.warmup_ticks + a.ticks
+    t0 = cpu0 = 0.0
+    for k in range(total):
+        if k == warm:
+            t0, cpu0 = time.perf_counter(), time.process_time()
+        body = tick.pack(k) + pad
+        for pub in pubs:
+            pub.put(body)
+        for j in need:
+            sub = subs[j]
+            while last[j] < k:
+                last[j] = tick.unpack_from(sub.recv().payload.to_bytes())[0]
+    wall = time.perf_counter() - t0
+    cpu = (time.process_time() - cpu0) / wall
+    for sub in subs.values():
+        sub.undeclare()
+    session.close()
+    _say("RESULT", {"agents": len(mine), "ticks": a.ticks, "wall_s": wall, "cpu_cores": cpu})
+    return 0
+
+
 def _worker_router(a: argparse.Namespace) -> int:
     session = _open("router", [a.endpoint], [])
     _say("READY")
@@ -286,7 +362,13 @@ def _worker_router(a: argparse.Namespace) -> int:
     return 0
 
 
-WORKERS = {"_steps": _worker_steps, "_ping": _worker_ping, "_pong": _worker_pong, "_router": _worker_router}
+WORKERS = {
+    "_steps": _worker_steps,
+    "_ping": _worker_ping,
+    "_pong": _worker_pong,
+    "_router": _worker_router,
+    "_ring": _worker_ring,
+}
 
 
 def _worker_main(argv: list[str]) -> int:
@@ -305,6 +387,8 @@ def _worker_main(argv: list[str]) -> int:
     p.add_argument("--samples", type=int, default=2000)
     p.add_argument("--phase", default="aligned", choices=["aligned", "spread"])
     p.add_argument("--subscribe", default="channel", choices=["channel", "callback", "neighbours"])
+    p.add_argument("--ticks", type=int, default=2000)
+    p.add_argument("--warmup-ticks", type=int, default=200)
     return WORKERS[argv[0]](p.parse_args(argv[1:]))
 
 
@@ -394,14 +478,20 @@ def steps(
     topology: str = "peer",
     phase: str = "aligned",
     subscribe: str = "channel",
+    processes: int = 2,
 ) -> dict[str, Any]:
-    """N agents at rate Hz in two processes over loopback: steps/s, misses, CPU (see the module doc)."""
+    """N agents at rate Hz in `processes` processes over loopback (agent i in process i mod P):
+    steps/s, misses, CPU (see the module doc). processes = n: one process per agent."""
+    if not 1 <= processes <= n:
+        raise ValueError(f"baseline steps: processes must be 1..{n} (the agents), not {processes}")
     size = payload_size() if size is None else size
     args, children = _common_args(topology, size)
     args += ["--n", str(n), "--rate", str(rate), "--seconds", str(seconds), "--warmup", str(warmup)]
-    args += ["--phase", phase, "--subscribe", subscribe, "--procs", "2"]
+    args += ["--phase", phase, "--subscribe", subscribe, "--procs", str(processes)]
     try:
-        workers = [_Child("_steps", [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(2)]
+        workers = [
+            _Child("_steps", [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(processes)
+        ]
         children += workers
         for w in workers:
             w.expect("READY", 60.0)
@@ -417,7 +507,7 @@ def steps(
     return {
         "agents": n,
         "rate_hz": rate,
-        "processes": 2,
+        "processes": processes,
         "topology": topology,
         "phase": phase,
         "subscribe": subscribe,
@@ -460,6 +550,40 @@ def pingpong(
     }
 
 
+def ring(
+    n: int = 12, processes: int = 12, ticks: int = 2000, warmup_ticks: int = 200, size: int | None = None
+) -> dict[str, Any]:
+    """Raw lockstep on a ring of N agents in P processes (agent i in process i mod P), as
+    thesis-6.4's 12 robots: wall time per tick, ticks after the first warmup_ticks."""
+    if not 1 <= processes <= n:
+        raise ValueError(f"baseline ring: processes must be 1..{n} (the agents), not {processes}")
+    size = payload_size() if size is None else size
+    args, children = _common_args("peer", size)
+    args += ["--n", str(n), "--procs", str(processes), "--ticks", str(ticks), "--warmup-ticks", str(warmup_ticks)]
+    try:
+        workers = [
+            _Child("_ring", [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(processes)
+        ]
+        children += workers
+        for w in workers:
+            w.expect("READY", 60.0)
+        for w in workers:
+            w.send("START")
+        parts = [w.expect("RESULT", 120.0 + ticks * 0.05) for w in workers]
+    finally:
+        for c in reversed(children):
+            c.close()
+    wall = max(p["wall_s"] for p in parts)
+    return {
+        "agents": n,
+        "processes": processes,
+        "payload_bytes": size,
+        "ticks": ticks,
+        "wall_ms_per_tick": round(1e3 * wall / ticks, 4),
+        "cpu_cores": round(sum(p["cpu_cores"] for p in parts), 3),
+    }
+
+
 def _point(text: str) -> tuple[int, float]:
     try:
         n, r = text.split("@")
@@ -474,7 +598,7 @@ def main(argv: list[str]) -> int:
     from swarm.bench.common import machine, write
 
     p = argparse.ArgumentParser(prog="swarm bench baseline", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", nargs="?", default="all", choices=["all", "steps", "pingpong"])
+    p.add_argument("what", nargs="?", default="all", choices=["all", "steps", "pingpong", "ring"])
     p.add_argument("--points", type=_point, nargs="+", default=[_point(x) for x in DEFAULT_POINTS], metavar="N@R")
     p.add_argument("--seconds", type=float, default=5.0, help="measured seconds per steps point (after warm-up)")
     p.add_argument("--warmup", type=float, default=1.0)
@@ -483,17 +607,24 @@ def main(argv: list[str]) -> int:
     p.add_argument("--topology", default="peer", choices=["peer", "router"])
     p.add_argument("--phase", default="aligned", choices=["aligned", "spread"])
     p.add_argument("--subscribe", default="channel", choices=["channel", "callback", "neighbours"])
+    p.add_argument("--processes", type=int, default=2, help="steps: agent processes (0: one per agent)")
     p.add_argument("--json")
     a = p.parse_args(argv)
+    if a.processes < 0:
+        p.error("--processes must be 0 (one per agent) or more")
     size = payload_size()
     result: dict[str, Any] = {"benchmark": "baseline", "machine": machine(), "payload_bytes": size}
     if a.what in ("all", "pingpong"):
         result["pingpong"] = pingpong(a.samples, a.ping_rate, size, a.topology)
         print(f"# pingpong: {result['pingpong']}", flush=True)
+    if a.what in ("all", "ring"):
+        result["ring"] = [ring(12, procs) for procs in (12, 1)]  # thesis-6.4's lockstep layouts
+        print(f"# ring: {result['ring']}", flush=True)
     if a.what in ("all", "steps"):
         result["steps"] = []
         for n, rate in a.points:
-            row = steps(n, rate, a.seconds, a.warmup, size, a.topology, a.phase, a.subscribe)
+            procs = n if a.processes == 0 else min(a.processes, n)
+            row = steps(n, rate, a.seconds, a.warmup, size, a.topology, a.phase, a.subscribe, procs)
             result["steps"].append(row)
             print(f"# steps: {row}", flush=True)
         held = [

@@ -239,14 +239,29 @@ def baseline_pingpong(seconds: float = BASELINE_S) -> dict[str, Any] | None:
         return {"error": str(exc)}
 
 
-def baseline_steps(n: int, rate: float, seconds: float = BASELINE_S) -> dict[str, Any] | None:
-    """Raw N agents at rate Hz in two processes for `seconds` (after 1 s of warm-up); None if seconds <= 0."""
+def baseline_ring(processes: int, seconds: float = BASELINE_S) -> dict[str, Any] | None:
+    """Raw lockstep of 12 agents on a ring in `processes` processes (swarm bench baseline ring),
+    about `seconds` of ticks after a warm-up; None if seconds <= 0."""
+    if seconds <= 0:
+        return None
+    from swarm.bench.baseline import ring
+
+    ticks = max(500, int(1000 * seconds))  # ~1 ms per tick over 12 processes
+    try:
+        return ring(12, processes, ticks=ticks, warmup_ticks=200, size=payload_size())
+    except RuntimeError as exc:
+        return {"error": str(exc)}
+
+
+def baseline_steps(n: int, rate: float, seconds: float = BASELINE_S, processes: int = 2) -> dict[str, Any] | None:
+    """Raw N agents at rate Hz in `processes` processes (n: one per agent) for `seconds` (after 1 s
+    of warm-up); None if seconds <= 0."""
     if seconds <= 0:
         return None
     from swarm.bench.baseline import steps
 
     try:
-        return steps(n, rate, seconds=seconds, warmup=1.0, size=payload_size())
+        return steps(n, rate, seconds=seconds, warmup=1.0, size=payload_size(), processes=min(processes, n))
     except RuntimeError as exc:
         return {"error": str(exc)}
 

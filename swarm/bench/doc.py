@@ -17,7 +17,7 @@ COMMANDS = {
     "baseline": "swarm bench baseline --json docs/results/bench-baseline.json",
     "latency": "swarm bench latency --json docs/results/bench-latency.json",
     "scale": (
-        "swarm bench scale --n 12 24 36 --rates 50 --duration 15 --allow tight-4.49 "
+        "swarm bench scale --n 12 24 30 36 --rates 50 --duration 15 --allow tight-4.49 "
         "--json docs/results/bench-scale.json"
     ),
     "scale-cells": (
@@ -178,17 +178,27 @@ def baseline_section(d: dict[str, Any]) -> str:
             f"puts its own at t_k = k / R ({s0['phase']} phases). Latest states: {SUBSCRIBE[s0['subscribe']]}. "
             "Misses are % of the ticks scheduled; cpu_cores is both processes, Zenoh's threads included.\n\n"
         )
-        cols = ["agents", "rate_hz", "target_steps_per_s", "steps_per_s", "deadline_miss_pct", "wake_late_p99_ms"]
+        cols = ["agents", "processes", "rate_hz", "target_steps_per_s", "steps_per_s", "deadline_miss_pct"]
+        cols += ["wake_late_p99_ms"]
         cols += ["nbr_age_p99_ms", "cpu_cores", "cpu_per_agent", "msgs_received_per_s"]
         body += table(st, cols)
         body += (
             f"\n\nHeld (< 1 % misses, ≥ 99 % of the rate): {', '.join(d.get('held_under_1pct_misses', [])) or 'none'}."
         )
+    if rg := d.get("ring"):
+        body += (
+            "\n\n**Ring** (raw lockstep): thesis-6.4's exchange without its law or supervisor, 12 agents on a ring, "
+            "each putting its tick-k state and waiting for its two neighbours' (blocking receives on Zenoh FIFO "
+            "channels): "
+            + "; ".join(f"{r['processes']} process(es) {r['wall_ms_per_tick']} ms per tick" for r in rg)
+            + "."
+        )
     body += (
         "\n\nEvery runtime benchmark below measures the relevant part of this in its own invocation, a few seconds "
-        "just before its runs (`--baseline-s S`, 0 to skip): ping-pong for latency and lockstep (a lockstep tick "
-        "has one one-way hop on its critical path, a robot's state to its neighbours: the supervisor grants "
-        "windows of ticks and records off the path), steps at the same N and rate for scale and fast real "
+        "just before its runs (`--baseline-s S`, 0 to skip): ping-pong for latency, the ring in the same process "
+        "layout for lockstep (and one one-way hop: a lockstep tick has one on its critical path, a robot's "
+        "state to its neighbours, as the supervisor grants windows of ticks and records off the path), steps "
+        "at the same N and rate for scale (one process per agent when the runtime runs so) and fast real "
         "time. The tick, fidelity and dashboard figures have no raw analogue and carry no ratio."
     )
     return section("Raw Zenoh baseline", "baseline", body)

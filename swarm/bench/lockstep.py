@@ -8,11 +8,13 @@ duration is shorter than the scenario's 60 s by default (the rate is steady afte
 pass --duration 60 for the whole run. Start-up (process launch, joining) is excluded: the run
 is timed from the supervisor's "run-started" event to its "stopped" event, as they arrive here.
 
-Baseline, measured in the same invocation: the raw Zenoh ping-pong between two plain zenoh-python
-processes (swarm bench baseline pingpong); a networked lockstep tick has LOCKSTEP_HOPS = 1 one-way
-hop on its critical path (a robot's state to its neighbours: the supervisor grants windows of
-ticks and records off the path), so its raw floor is one one-way latency.
-Ratio = wall time per tick / that floor, lower is better.
+Baselines, measured in the same invocation: the raw lockstep ring in the same process layout
+(swarm bench baseline ring: 12 plain zenoh-python agents, each putting its tick-k state and
+waiting for its two neighbours', in 12, 2 and 1 processes): ratio_tick = wall time per tick /
+the ring's, lower is better. And the raw ping-pong between two processes (swarm bench baseline
+pingpong): a networked lockstep tick has LOCKSTEP_HOPS = 1 one-way hop on its critical path (a
+robot's state to its neighbours: the supervisor grants windows of ticks and records off the path),
+so one one-way latency is the floor of a tick with no CPU contention (ratio_hop).
 """
 
 from __future__ import annotations
@@ -28,12 +30,16 @@ from swarm.bench.common import (
     LOCKSTEP_HOPS,
     add_baseline_flag,
     baseline_pingpong,
+    baseline_ring,
     launch_and_measure,
     lockstep_floor_ms,
     machine,
     ratio,
     write,
 )
+
+#: The runs measured and their processes (the raw ring runs in the same layout).
+LAYOUTS = {"one_process_per_agent": 12, "hosts_2x6": 2, "hosts_1x12": 1}
 
 
 def distributed(duration: float, hosts: int) -> dict[str, Any]:
@@ -96,6 +102,7 @@ def main(argv: list[str]) -> int:
     a = p.parse_args(argv)
     pingpong = baseline_pingpong(a.baseline_s)
     floor = lockstep_floor_ms(pingpong)
+    rings = {name: baseline_ring(procs, a.baseline_s) for name, procs in LAYOUTS.items()}
     result: dict[str, Any] = {
         "benchmark": "lockstep",
         "machine": machine(),
@@ -109,12 +116,22 @@ def main(argv: list[str]) -> int:
     }
     if a.whole:
         result["whole_run_one_host"] = whole_run(1)
-    result["baseline"] = {"pingpong": pingpong, "hops_per_tick": LOCKSTEP_HOPS, "floor_ms_per_tick": floor}
+    result["baseline"] = {
+        "pingpong": pingpong,
+        "hops_per_tick": LOCKSTEP_HOPS,
+        "floor_ms_per_tick": floor,
+        "ring": rings,
+    }
     result["ratios"] = []
-    for name in ("one_process_per_agent", "hosts_2x6", "hosts_1x12"):
-        r = ratio(f"lockstep ms per tick, {name}", result[name]["wall_ms_per_tick"], floor, "lower", "ms")
+    for name, procs in LAYOUTS.items():
+        ms = result[name]["wall_ms_per_tick"]
+        raw = (rings[name] or {}).get("wall_ms_per_tick")
+        r = ratio(f"lockstep ms per tick, {name}, vs the raw ring in {procs} processes", ms, raw, "lower", "ms")
         result[name]["ratio_tick"] = r["ratio"]
         result["ratios"].append(r)
+        hop = ratio(f"lockstep ms per tick, {name}, vs one one-way hop", ms, floor, "lower", "ms")
+        result[name]["ratio_hop"] = hop["ratio"]
+        result["ratios"].append(hop)
     write(result, a.json)
     return 0
 

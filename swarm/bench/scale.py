@@ -14,10 +14,11 @@ per wall second and wall time per tick instead, the run timed from the superviso
 reported per rate.
 
 Baseline, measured in the same invocation: before each realtime point, the raw Zenoh baseline at
-the same N and rate (swarm bench baseline steps: N plain zenoh-python agents in two processes,
---baseline-s seconds); the ratio is the runtime's steps per second (achieved rate × agents) over
-the baseline's, higher is better (1 = what plain Zenoh holds). Lockstep points are compared with
-the raw ping-pong round trip (LOCKSTEP_HOPS one-way hops per tick), lower is better.
+the same N and rate (swarm bench baseline steps, --baseline-s seconds: N plain zenoh-python
+agents, one process each when the runtime runs one process per agent, else in two processes);
+the ratio is the runtime's steps per second (achieved rate × agents) over the baseline's, higher
+is better (1 = what plain Zenoh holds). Lockstep points are compared with the raw ping-pong
+round trip (LOCKSTEP_HOPS one-way hops per tick), lower is better.
 """
 
 from __future__ import annotations
@@ -114,7 +115,10 @@ def main(argv: list[str]) -> int:
     for rate in a.rates:
         best[str(rate)] = None
         for n in a.n:
-            base = pingpong if a.mode == "lockstep" else baseline_steps(n, rate, a.baseline_s)
+            # One process per agent: the raw agents one per process too (every state to every
+            # process, as in the switching demo); hosts: the raw baseline's two processes.
+            procs = 2 if a.per_host else n
+            base = pingpong if a.mode == "lockstep" else baseline_steps(n, rate, a.baseline_s, procs)
             if base is not None and a.mode != "lockstep":
                 baselines.append(base)
             row = point(n, rate, a, base)

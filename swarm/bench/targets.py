@@ -107,11 +107,18 @@ def _lockstep(load: Loader) -> Outcome:
     fig += f"{_fmt(host.get('wall_ms_per_tick'), 'ms')} (one host)"
     if whole:
         fig += f"; the whole {whole['duration_s']:g} s run in one host: {_fmt(whole['command_wall_s'], 's')}"
-    floor = (d.get("baseline") or {}).get("floor_ms_per_tick")
+    base = d.get("baseline") or {}
+    rings = base.get("ring") or {}
+    ring12 = (rings.get("one_process_per_agent") or {}).get("wall_ms_per_tick")
+    ring1 = (rings.get("hosts_1x12") or {}).get("wall_ms_per_tick")
+    if rings:
+        raw = f"raw ring {_fmt(ring12, 'ms')} (12 processes), {_fmt(ring1, 'ms')} (one)"
+    else:  # results from before the ring baseline: the one-way hop only
+        raw = f"one-way p50 {_fmt(base.get('floor_ms_per_tick'), 'ms')}"
     ratio = f"{_fmt(procs.get('ratio_tick'))} / {_fmt(host.get('ratio_tick'))}"
     met = (procs.get("wall_ms_per_tick") or 1e9) <= 2.0 and (host.get("wall_ms_per_tick") or 1e9) <= 0.5
     met = met and whole is not None and whole["command_wall_s"] < 60.0
-    return Outcome(fig, f"one-way p50 {_fmt(floor, 'ms')}", ratio, met)
+    return Outcome(fig, raw, ratio, met)
 
 
 def _lockstep_1000(load: Loader) -> Outcome:

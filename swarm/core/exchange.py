@@ -37,12 +37,20 @@ class Observation:
     domega_d: FloatArray | None = None  # (B,) d/dt omega_i^d ((3.28); car-likes: theta_i^d'')
 
 
+def _flat_slots(per_robot: Sequence[Sequence[Sequence[float]]], k: int, empty: Sequence[float]) -> FloatArray:
+    """(B, k, width): each robot's rows in its first slots, `empty` in the rest. One flat list and
+    one array (not B k element assignments, nor a nested-list conversion): on every agent's tick."""
+    values: list[float] = []
+    extend = values.extend
+    for row in per_robot:
+        for v in row:
+            extend(v)
+        extend(list(empty) * (k - len(row)))
+    return np.array(values, dtype=float).reshape(len(per_robot), k, len(empty))
+
+
 def _slots(per_robot: Sequence[Sequence[Sequence[float]]], k: int, width: int) -> FloatArray:
-    out = np.zeros((len(per_robot), k, width))
-    for i, row in enumerate(per_robot):
-        for s, values in enumerate(row):
-            out[i, s] = values
-    return out
+    return _flat_slots(per_robot, k, [0.0] * width)
 
 
 @dataclass(frozen=True)
@@ -75,15 +83,16 @@ class Neighbours:
         """Slots from each robot's list of (0-based index, e_x, e_y, theta_e), padded to the longest;
         `theta` and `error_rate`: the same slots' theta_j and (x_j^e', y_j^e', theta_j^e')."""
         b, k = len(per_robot), max((len(r) for r in per_robot), default=0)
-        index = np.full((b, k), -1, dtype=np.int64)
-        e = np.zeros((b, k, 2))
-        th = np.zeros((b, k))
-        for i, row in enumerate(per_robot):
-            for s, (j, ex, ey, te) in enumerate(row):
-                index[i, s] = j
-                e[i, s] = (ex, ey)
-                th[i, s] = te
-        heading = None if theta is None else _slots([[(x,) for x in row] for row in theta], k, 1)[..., 0]
+        slots = _flat_slots(per_robot, k, (-1.0, 0.0, 0.0, 0.0))
+        index = slots[..., 0].astype(np.int64)  # small integers: exact through float
+        e, th = slots[..., 1:3].copy(), slots[..., 3].copy()
+        heading = None
+        if theta is not None:
+            flat: list[float] = []
+            for row_theta in theta:
+                flat.extend(row_theta)
+                flat.extend([0.0] * (k - len(row_theta)))
+            heading = np.array(flat, dtype=float).reshape(b, k)
         rates = None if error_rate is None else _slots(error_rate, k, 3)
         return Neighbours(index, e, th, heading, rates)
 

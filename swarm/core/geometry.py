@@ -41,6 +41,18 @@ def cosc(x: ArrayLike) -> FloatArray:
     return np.where(small, -x / 2.0 + x * x2 / 24.0, exact)
 
 
+def sinc_cosc(x: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(sinc(x), cosc(x)) in one pass, bit for bit the two functions above (the plant step needs
+    both every tick, and at a few robots numpy's per-call cost is most of it)."""
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SERIES_BELOW
+    safe = np.where(small, 1.0, x)
+    x2 = x * x
+    s = np.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, np.sin(safe) / safe)
+    c = np.where(small, -x / 2.0 + x * x2 / 24.0, -2.0 * np.sin(0.5 * safe) ** 2 / safe)
+    return s, c
+
+
 def rotate(theta: ArrayLike, vec: ArrayLike) -> FloatArray:
     """R(theta) @ vec, (2.32), broadcasting theta (...) against vec (..., 2)."""
     th = np.asarray(theta, dtype=float)

@@ -8,7 +8,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from swarm.core.geometry import FloatArray, cosc, sinc, wrap_angle
+from swarm.core.geometry import FloatArray, sinc_cosc, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -19,8 +19,13 @@ class ActuatorLimits:
     omega_max_rad_s: float = float("inf")
 
     def apply(self, v: ArrayLike, omega: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        v_out: FloatArray = np.clip(np.asarray(v, dtype=float), -self.v_max_m_s, self.v_max_m_s)
-        w_out: FloatArray = np.clip(np.asarray(omega, dtype=float), -self.omega_max_rad_s, self.omega_max_rad_s)
+        # Copies either way; an unlimited input skips np.clip, which costs µs on every tick.
+        v_out: FloatArray = np.array(v, dtype=float)
+        w_out: FloatArray = np.array(omega, dtype=float)
+        if self.v_max_m_s != float("inf"):
+            v_out = np.clip(v_out, -self.v_max_m_s, self.v_max_m_s)
+        if self.omega_max_rad_s != float("inf"):
+            w_out = np.clip(w_out, -self.omega_max_rad_s, self.omega_max_rad_s)
         return v_out, w_out
 
 
@@ -35,13 +40,17 @@ def unicycle_step(q: ArrayLike, v: ArrayLike, omega: ArrayLike, dt: float) -> Fl
     exact and stable as omega -> 0 (a straight segment).
     """
     q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
+    vdt = np.asarray(v, dtype=float) * dt
     a = np.asarray(omega, dtype=float) * dt
     th = q[..., 2]
-    s, c1 = sinc(a), -cosc(a)  # sin(a)/a and (1 - cos a)/a
-    dx = v * dt * (np.cos(th) * s - np.sin(th) * c1)
-    dy = v * dt * (np.sin(th) * s + np.cos(th) * c1)
-    return np.stack((q[..., 0] + dx, q[..., 1] + dy, wrap_angle(th + a)), axis=-1)
+    s, c1 = sinc_cosc(a)
+    c1 = -c1  # (1 - cos a)/a
+    cos_th, sin_th = np.cos(th), np.sin(th)
+    x = q[..., 0] + vdt * (cos_th * s - sin_th * c1)
+    y = q[..., 1] + vdt * (sin_th * s + cos_th * c1)
+    out = np.empty((*x.shape, 3))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, wrap_angle(th + a)
+    return out
 
 
 def unicycle_rate(q: ArrayLike, v: ArrayLike, omega: ArrayLike) -> FloatArray:

@@ -1,6 +1,7 @@
 """The bus over a real Zenoh session (the one every swarm process uses).
 
-Subscriber callbacks run on Zenoh's threads; an inbox is a Zenoh RingChannel, so states wait
+Subscriber callbacks run on Zenoh's threads (directly, not in a Python thread per subscription:
+see subscribe); an inbox is a Zenoh RingChannel, so states wait
 inside Zenoh and cost no Python until they are drained. Requests run Zenoh's blocking get in a
 worker thread. Closing the bus undeclares what is still open, then closes the session.
 """
@@ -89,7 +90,14 @@ class ZenohBus:
         def on_sample(s: Any) -> None:
             callback(Sample(str(s.key_expr), s.payload.to_bytes(), _kind(s)))  # type: ignore[arg-type]
 
-        return self._track(self.session.declare_subscriber(key_expr, on_sample))
+        # indirect=False: the callback runs on the Zenoh thread that routes the sample (for this
+        # session's own puts, the putting thread), not in a Python thread of its own per subscription
+        # fed by a channel. swarm's callbacks are short and never block or call Zenoh, and every
+        # zenoh-python call releases the GIL, so a Zenoh thread waiting for the GIL cannot deadlock
+        # on us. Measured (swarm bench lockstep, one host of 12): 1.0-1.4 -> 0.70-0.76 ms per tick,
+        # as each put no longer hands the GIL to a woken subscriber thread and waits to get it back.
+        handler = zenoh.handlers.Callback(on_sample, indirect=False)
+        return self._track(self.session.declare_subscriber(key_expr, handler))
 
     def inbox(self, key_expr: str, capacity: int = 4096) -> Inbox:
         sub = self.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(capacity))
@@ -105,7 +113,8 @@ class ZenohBus:
         return box
 
     def queryable(self, key: str, handler: Callable[[Any], None]) -> Handle:
-        return self._track(self.session.declare_queryable(key, lambda q: handler(_ZenohQuery(q))))
+        callback: Any = zenoh.handlers.Callback(lambda q: handler(_ZenohQuery(q)), indirect=False)  # as in subscribe
+        return self._track(self.session.declare_queryable(key, callback))
 
     async def request(self, key_expr: str, payload: bytes = b"", timeout_s: float = 1.0) -> list[Reply]:
         def ask() -> list[Reply]:

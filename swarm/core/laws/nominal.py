@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm.core.geometry import FloatArray, cosc, rotate_inverse, sinc
+from swarm.core.geometry import FloatArray, rotate_inverse, sinc_cosc
 from swarm.core.laws.inputs import LocalGains, LocalInputs
 
 
@@ -18,7 +18,8 @@ def _feedback_law(x: LocalInputs, u_world: FloatArray, theta_term: FloatArray) -
     """v = v^d + (1 0) R^T u, omega = omega^d + theta_term + v^d u^T R (cosc, sinc)."""
     u_body = rotate_inverse(x.theta, u_world)
     v = x.v_d + u_body[:, 0]
-    omega = x.omega_d + theta_term + x.v_d * (u_body[:, 0] * cosc(x.theta_e) + u_body[:, 1] * sinc(x.theta_e))
+    sinc_e, cosc_e = sinc_cosc(x.theta_e)
+    omega = x.omega_d + theta_term + x.v_d * (u_body[:, 0] * cosc_e + u_body[:, 1] * sinc_e)
     return v, omega
 
 

@@ -6,7 +6,7 @@ from typing import Literal
 
 import numpy as np
 
-from swarm.core.geometry import FloatArray, cosc, rotate_inverse, sinc
+from swarm.core.geometry import FloatArray, rotate_inverse, sinc_cosc
 from swarm.core.laws.inputs import LocalGains, LocalInputs
 from swarm.core.laws.saturation import Saturation
 
@@ -37,7 +37,8 @@ def _saturated_law(
     xi, chi = rotate_inverse(x.theta, u_world).T  # (4.41): [xi, chi] = R^T(theta_i) (...)
     v = x.v_d + alpha(xi)  # (4.42)
     # (4.43), with the stray third entry theta_i^e of the printed vector dropped (docs/theory.md §1.1).
-    omega = x.omega_d + beta(x.theta_e) + x.v_d * (xi * cosc(x.theta_e) + chi * sinc(x.theta_e))
+    sinc_e, cosc_e = sinc_cosc(x.theta_e)
+    omega = x.omega_d + beta(x.theta_e) + x.v_d * (xi * cosc_e + chi * sinc_e)
     return v, omega
 
 
