@@ -42,9 +42,7 @@ def host_tick(b: int, ticks: int, period_s: float = 0.05) -> dict[str, Any]:
     ids = list(range(1, b + 1))
     view = FormationView(s, 1, period_s, "realtime")
     r = Robots(MemoryNetwork().session(), Keys(s.formation), ids, view, AgentOptions(), mission, Inbound(), peers)
-    r.declare(
-        lambda fn, *a: fn(*a), lambda smp, now: r.take_state(smp.key, smp.payload, now), lambda *a: None, clock.now
-    )
+    r.declare(lambda fn, *a: fn(*a), lambda *a: None, clock.now)
     for k in range(5):  # warm up: every robot has heard the others
         r.realtime_tick(k, k * period_s)
         clock.advance(period_s)

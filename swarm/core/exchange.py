@@ -167,7 +167,7 @@ class Commands:
     omega: FloatArray
     v_applied: FloatArray  # after the actuator limits (and the safety filter)
     omega_applied: FloatArray
-    q_next: FloatArray  # (B, W) at t + dt (W = 3: the pose)
+    q_next: FloatArray | None  # (B, W) at t + dt (W = 3: the pose); None if act was told not to predict
     force: FloatArray | None = None  # (B,) N, dynamic unicycles
     torque: FloatArray | None = None  # (B,) N m
     safety: SafetyOutcome | None = None

@@ -300,7 +300,9 @@ class GeneralCore(FormationCore):
         v_app = v if self._dyn.size else np.clip(v, -self.limits.v_max_m_s, self.limits.v_max_m_s)
         return SpeedStage(v, v_app, world_error_rate(obs.q[:, 2], obs.theta_e, obs.v_d, v_app))
 
-    def act(self, obs: Observation, nbrs: Neighbours, dt: float, sensed: Sensed | None = None) -> Commands:
+    def act(
+        self, obs: Observation, nbrs: Neighbours, dt: float, sensed: Sensed | None = None, predict: bool = True
+    ) -> Commands:
         v, omega, force, torque = self._laws(obs, nbrs, steer=True)
         v_app, w_app = self._limited(v, omega)
         outcome: SafetyOutcome | None = None
@@ -310,7 +312,7 @@ class GeneralCore(FormationCore):
         dyn = bool(self._dyn.size)
         u1, u2 = (force, torque) if dyn else (v_app, w_app)
         state = obs.state if obs.state is not None else obs.q
-        nxt = plant_step(self.plants, state, u1, u2, dt).state
+        nxt = plant_step(self.plants, state, u1, u2, dt).state if predict else None
         return Commands(v, omega, v_app, w_app, nxt, force if dyn else None, torque if dyn else None, outcome)
 
     def state_rate(self, obs: Observation, nbrs: Neighbours) -> FloatArray:

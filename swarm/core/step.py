@@ -102,6 +102,7 @@ class FormationCore:
         self.c_theta = gains.c_theta[idx].copy()
         self.pair_sigma = gains.pair_sigma[idx].copy()  # (B, N, 2)
         self.pair_theta = gains.pair_theta[idx].copy()  # (B, N)
+        self._gains_cache: tuple[tuple[tuple[int, ...], bytes], LocalGains] | None = None
 
     @property
     def size(self) -> int:
@@ -128,7 +129,17 @@ class FormationCore:
         return Observation(t, q, p_d, theta_d, d.v[k], d.omega[k], e, theta_e)
 
     def gains_for(self, nbrs: Neighbours) -> LocalGains:
-        """Each robot's gains for its neighbour slots (zero for empty slots)."""
+        """Each robot's gains for its neighbour slots (zero for empty slots); the last tick's when
+        the slots hold the same robots (a fixed graph's every tick: the gather costs µs per tick)."""
+        key = (nbrs.index.shape, nbrs.index.tobytes())
+        cached = self._gains_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        gains = self._gather_gains(nbrs)
+        self._gains_cache = (key, gains)
+        return gains
+
+    def _gather_gains(self, nbrs: Neighbours) -> LocalGains:
         used = nbrs.index >= 0
         j = np.where(used, nbrs.index, 0)
         rows = np.arange(self.size)[:, None]
@@ -139,14 +150,18 @@ class FormationCore:
             c_theta_pair=self.pair_theta[rows, j] * used,
         )
 
-    def act(self, obs: Observation, nbrs: Neighbours, dt: float, sensed: Sensed | None = None) -> Commands:
+    def act(
+        self, obs: Observation, nbrs: Neighbours, dt: float, sensed: Sensed | None = None, predict: bool = True
+    ) -> Commands:
         """The law on the neighbours' errors, the limits, [the safety filter on `sensed`], and the
-        exact plant step over dt."""
+        exact plant step over dt (predict=False: not taken, q_next None; a runner whose plants
+        integrate the inputs themselves needs no second integration)."""
         v, omega, v_app, w_app = self.inputs(obs, nbrs)
         if self.safety is None:
-            return Commands(v, omega, v_app, w_app, unicycle_step(obs.q, v_app, w_app, dt))
+            return Commands(v, omega, v_app, w_app, unicycle_step(obs.q, v_app, w_app, dt) if predict else None)
         safe = self.filtered(obs.q, v_app, w_app, dt, sensed)
-        return Commands(v, omega, safe.v, safe.omega, unicycle_step(obs.q, safe.v, safe.omega, dt), safety=safe.outcome)
+        q_next = unicycle_step(obs.q, safe.v, safe.omega, dt) if predict else None
+        return Commands(v, omega, safe.v, safe.omega, q_next, safety=safe.outcome)
 
     def filtered(self, q: FloatArray, v: FloatArray, omega: FloatArray, dt: float, sensed: Sensed | None) -> _Filtered:
         """The safety filter (swarm.core.safety) on limited inputs of unicycles at poses q (B, 3)."""

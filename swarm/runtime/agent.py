@@ -179,10 +179,6 @@ class AgentNode:
                 self.robots.peer_left(j)
         self.changed.set()
 
-    def _on_state(self, s: Sample, received_at: float | None = None) -> None:
-        if self.robots is not None:
-            self.robots.take_state(s.key, s.payload, received_at)
-
     def _on_perturb(self, agent: int, query: object) -> None:
         if self.robots is not None:
             self.robots.queue_perturbation(agent, query)
@@ -395,7 +391,7 @@ class AgentNode:
         if self.robots is None or self.view is None:
             raise AgentRefused("the supervisor's reference was not valid (see the log)")
         robots = self.robots
-        robots.declare(self._soon, self._on_state, self._on_perturb, self.local.now)
+        robots.declare(self._soon, self._on_perturb, self.local.now)
         heap.settle()
         robots.hello()
         waker = asyncio.ensure_future(self._wake_on_stop())

@@ -22,10 +22,19 @@ class Handoff(Generic[T]):
     """
 
     def __init__(
-        self, soon: Callable[..., None], consume: Callable[[T], None], capacity: int = 65536, budget: int = 0
+        self,
+        soon: Callable[..., None],
+        consume: Callable[[T], None] | None = None,
+        capacity: int = 65536,
+        budget: int = 0,
+        consume_all: Callable[[list[T]], None] | None = None,
     ) -> None:
+        """consume takes one item at a time; consume_all (instead) each drain's items in one list."""
+        if (consume is None) == (consume_all is None):
+            raise ValueError("Handoff: give consume (one item at a time) or consume_all (a list per drain)")
         self._soon = soon
         self._consume = consume
+        self._consume_all = consume_all
         self._items: deque[T] = deque(maxlen=capacity)
         self._scheduled = False
         self._budget = budget
@@ -46,8 +55,11 @@ class Handoff(Generic[T]):
         self._scheduled = False
         items = self._items
         n = len(items) if self._budget <= 0 else min(len(items), self._budget)
-        for _ in range(n):
-            self._consume(items.popleft())
+        if self._consume_all is not None:
+            self._consume_all([items.popleft() for _ in range(n)])
+        elif self._consume is not None:
+            for _ in range(n):
+                self._consume(items.popleft())
         if items and not self._scheduled:
             self._scheduled = True
             self._soon(self._drain)

@@ -1,7 +1,7 @@
 """A node's B robots: their plants and core, what they hear, what they publish, one tick at a time.
 
 The tick's data flow, for all B robots at once:
-    take_state (PeerTable) -> core.observe -> neighbour choice (peers.py) -> core.act -> plant
+    take_states (PeerTable) -> core.observe -> neighbour choice (peers.py) -> core.act -> plant
     -> publish (one AgentState per robot, on its own key)
 
 A formation with car-likes (core.exchanges == 2, swarm/core/step.py) exchanges twice per tick in
@@ -148,14 +148,16 @@ class Robots:
     def declare(
         self,
         soon: Callable[..., None],
-        on_state: Callable[..., None],
         on_perturb: Callable[..., None],
         now: Callable[[], float],
     ) -> None:
         """Subscriptions first (hear the others before they can see us), then queryables and tokens."""
         lockstep = self.view.mode == "lockstep"
 
-        handoff: Handoff[Sample] = Handoff(soon, lambda s: on_state(s, None), self.options.state_inbox)
+        def take_burst(burst: list[Sample]) -> None:
+            self.take_states((s.key, s.payload, None) for s in burst)
+
+        handoff: Handoff[Sample] = Handoff(soon, capacity=self.options.state_inbox, consume_all=take_burst)
         stamped = Stamped(now, self.options.state_inbox)
         self._stamped = stamped
 
@@ -221,9 +223,6 @@ class Robots:
             self.waiting[2].discard(j)
             if not self.waiting[2]:
                 self.arrived()
-
-    def take_state(self, key: str, payload: bytes, received_at: float | None) -> None:
-        self.take_states(((key, payload, received_at),))
 
     def take_states(self, items: Iterable[tuple[str, bytes, float | None]]) -> None:
         """File received states (key, payload, arrival time or None): decode, check (sender =
@@ -329,7 +328,7 @@ class Robots:
         halted: bool = False,
         sensed: Sensed | None = None,
     ) -> None:
-        cmd = self.core.act(obs, nbrs, dt, sensed)
+        cmd = self.core.act(obs, nbrs, dt, sensed, predict=False)  # the plants integrate (command below)
         b = len(self.ids)
         self.halted = halted
         if halted:

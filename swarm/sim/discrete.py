@@ -33,6 +33,7 @@ def simulate_discrete(scenario: Scenario) -> Run:
         obs = core.observe(t, q, des, k)
         cmd = act_all(core, obs, adjacency, dt)
         run.record(k, obs, cmd, adjacency)
+        assert cmd.q_next is not None  # act predicts by default
         q = cmd.q_next
     run.finish()
     return run

@@ -94,6 +94,11 @@ def test_core_with_every_state_visible_equals_the_old_formation_tick(
     for got, exp in zip((obs.e, obs.theta_e, cmd.v, cmd.omega, cmd.v_applied, cmd.omega_applied), want, strict=True):
         np.testing.assert_array_equal(got, exp)
     np.testing.assert_array_equal(cmd.q_next, unicycle_step(q, cmd.v_applied, cmd.omega_applied, 0.01))
+    # A runner whose plants integrate asks for no prediction: the same inputs, no q_next.
+    bare = core.act(obs, core.all_visible(obs, adj), 0.01, predict=False)
+    assert bare.q_next is None
+    for a, b in ((bare.v, cmd.v), (bare.omega, cmd.omega), (bare.v_applied, cmd.v_applied)):
+        np.testing.assert_array_equal(a, b)
 
 
 @settings(max_examples=60, deadline=None)

@@ -68,9 +68,7 @@ def robots_on_fake_clock(ids: list[int]) -> tuple[Robots, FakeClock]:
     robots = Robots(
         MemoryNetwork().session(), keys, ids, view, AgentOptions(max_age_s=MAX_AGE), mission, Inbound(), PeerTable()
     )
-    robots.declare(
-        lambda fn, *a: fn(*a), lambda s, now: robots.take_state(s.key, s.payload, now), lambda *a: None, clock.now
-    )
+    robots.declare(lambda fn, *a: fn(*a), lambda *a: None, clock.now)
     return robots, clock
 
 
