@@ -38,9 +38,13 @@ class Peer:
         return self.history[-1] if self.history else None
 
     def at_tick(self, k: int) -> AgentState | None:
+        """Its tick-k state. The history is in sequence order, so in tick order: the scan stops at
+        the first older tick (a peer not yet at tick k costs one look, the lockstep barrier's case)."""
         for s in reversed(self.history):
             if s.tick == k:
                 return s
+            if s.tick < k:
+                return None
         return None
 
     def at_stage(self, k: int, stage: int) -> AgentState | None:
@@ -51,7 +55,10 @@ class Peer:
         return None
 
     def before(self, k: int) -> AgentState | None:
-        return next((s for s in reversed(self.history) if s.tick < k), None)
+        for s in reversed(self.history):
+            if s.tick < k:
+                return s
+        return None
 
 
 class PeerTable:

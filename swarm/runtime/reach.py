@@ -101,15 +101,20 @@ def required_in_cells(
         if adj is not None:
             may &= adj[own[:, None] - 1, j_ids[None, :] - 1].astype(bool)
     # a peer last heard before tick k, in a cell around the robot's, within reach since then
+    # (x and y apart: .all over a last axis of 2 is ten times slower at B x J of 125 x 400)
     heard_cells = np.floor(kxy / rg.cell_m)
     own_cells = np.floor(xy / rg.cell_m)
-    near_cell = (np.abs(heard_cells[None, :, :] - own_cells[:, None, :]) <= 1).all(axis=-1) | np.array(unheard)
-    reach = radius + 2 * view.limits.v_max_m_s * view.period_s * (k - at_j)
-    jump_j = np.array([jumps.get(int(j), 0.0) for j in j_ids])
-    jump_i = np.array([jumps.get(i, 0.0) for i in ids])
-    reach = reach[None, :] + (jump_j[None, :] + jump_i[:, None])
-    # numpy's hypot and math.hypot may differ in the last bit: a hair more reach waits for a superset
-    dist = np.hypot(kxy[None, :, 0] - xy[:, None, 0], kxy[None, :, 1] - xy[:, None, 1])
-    within = near_cell & (at_j >= k - 2)[None, :] & (dist <= reach * (1 + 1e-12))
+    near_x = np.abs(heard_cells[None, :, 0] - own_cells[:, None, 0]) <= 1
+    near_cell = near_x & (np.abs(heard_cells[None, :, 1] - own_cells[:, None, 1]) <= 1) | np.array(unheard)
+    reach: np.ndarray = (radius + 2 * view.limits.v_max_m_s * view.period_s * (k - at_j))[None, :]
+    if jumps:
+        jump_j = np.array([jumps.get(int(j), 0.0) for j in j_ids])
+        jump_i = np.array([jumps.get(i, 0.0) for i in ids])
+        reach = reach + (jump_j[None, :] + jump_i[:, None])
+    # Squared distances (np.hypot is ~10x slower); they and math.hypot may differ in the last bits:
+    # a hair more reach waits for a superset.
+    dx, dy = kxy[None, :, 0] - xy[:, None, 0], kxy[None, :, 1] - xy[:, None, 1]
+    limit = reach * (1 + 1e-12)
+    within = near_cell & (at_j >= k - 2)[None, :] & (dx * dx + dy * dy <= limit * limit)
     need = may & (np.array(has_k)[None, :] | within)
     return [set(j_ids[row].tolist()) for row in need]

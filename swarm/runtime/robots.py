@@ -25,7 +25,7 @@ from swarm.core.exchange import Commands, Sensed
 from swarm.core.geometry import FloatArray
 from swarm.core.plants import halt_inputs
 from swarm.core.reference import DesiredStates
-from swarm.core.step import Neighbours, Observation
+from swarm.core.step import Neighbours, Observation, in_range_of
 from swarm.runtime.bus import Bus, Handle, Sample
 from swarm.runtime.cells import Cell, CellListener, CellPublisher
 from swarm.runtime.clock import MissionClock
@@ -35,7 +35,7 @@ from swarm.runtime.health import Health
 from swarm.runtime.inbound import Inbound
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import AgentState, Dropped, StateLog, Tick, encode
-from swarm.runtime.peers import Heard, Pairs, PeerTable, in_range, padded, realtime_choice, slots
+from swarm.runtime.peers import Heard, Pairs, PeerTable, padded, realtime_choice, slots
 from swarm.runtime.perturbations import Perturbations
 from swarm.runtime.reach import lockstep_required, required_in_cells
 from swarm.runtime.states import tick_states
@@ -412,19 +412,17 @@ class Robots:
         (missing_at says whose are still missing); act_lockstep finishes the tick."""
         self.waiting = None
         self._was_of = None  # the candidates change in place below
-        chosen = []
+        gots = []
         for b in range(len(self.ids)):
             got = {j: s for j in self._required[b] & self.peers.alive if (s := self.peers.at_tick(j, tick.k))}
             if self.view.safety is not None:  # it waited for every robot it may sense, coupled or not
                 got = {j: s for j, s in got.items() if self.view.may_couple(self.ids[b], j)}
-            if self.view.range is not None:
-                rg = self.view.range
-                xy = (float(obs.q[b, 0]), float(obs.q[b, 1]))
-                self.candidates[b] = in_range(xy, got, self.candidates[b], rg.radius_m, rg.hysteresis_m)
-                ids = sorted(self.candidates[b])
-            else:
-                ids = sorted(got)
-            chosen.append([(j, got[j]) for j in ids])
+            gots.append(got)
+        if self.view.range is not None:
+            self._candidates_in_range(obs.q[:, :2], gots)
+            chosen = [[(j, got[j]) for j in sorted(c)] for got, c in zip(gots, self.candidates, strict=True)]
+        else:
+            chosen = [[(j, got[j]) for j in sorted(got)] for got in gots]
         rows = [[(j - 1, s.e_x, s.e_y, s.theta_e) for j, s in row] for row in chosen]
         theta = [[s.theta for _, s in row] for row in chosen]  # the Chapter 3 laws rotate e_j by theta_j
         rates = [[padded(s.error_rate, 3) for _, s in row] for row in chosen] if self._rates else None
@@ -436,6 +434,33 @@ class Robots:
             need = {j for row in chosen for j, _ in row} & self.peers.alive
             self.waiting = (tick.k, 1, {j for j in need if self.peers.at_stage(j, tick.k, 1) is None})
         return Choice(chosen, nbrs, sensed)
+
+    def _candidates_in_range(self, xy: np.ndarray, gots: list[dict[int, AgentState]]) -> None:
+        """Each robot's candidates: the range rule with hysteresis (swarm.core.step.in_range_of) on
+        the tick-k states it has, all robots in one call (per pair the same arithmetic as one by one)."""
+        rg = self.view.range
+        assert rg is not None
+        width = max((len(g) for g in gots), default=0)
+        if width == 0:
+            for b in range(len(gots)):
+                self.candidates[b] = set()
+            return
+        ids = [sorted(g) for g in gots]
+        flat: list[float] = []
+        was: list[bool] = []
+        for b, (got, row) in enumerate(zip(gots, ids, strict=True)):
+            prev = self.candidates[b]
+            for j in row:
+                s = got[j]
+                flat += (s.x, s.y)
+                was.append(j in prev)
+            pad = width - len(row)
+            flat += [0.0, 0.0] * pad
+            was += [False] * pad
+        peer_xy = np.array(flat, dtype=float).reshape(len(gots), width, 2)
+        keep = in_range_of(xy, peer_xy, np.array(was).reshape(len(gots), width), rg.radius_m, rg.hysteresis_m)
+        for b, (row, keep_b) in enumerate(zip(ids, keep.tolist(), strict=True)):
+            self.candidates[b] = {j for j, kept in zip(row, keep_b, strict=False) if kept}  # the padding cut off
 
     def act_lockstep(self, tick: Tick, obs: Observation, choice: Choice) -> None:
         """Act over one period on the chosen neighbours (with their e_j' if the formation exchanges twice)."""
