@@ -34,7 +34,7 @@ COMMANDS = {
     ),
     "scale-lockstep": (
         "swarm bench scale --scenario demo-lattice --mode lockstep --n 250 500 1000 --rates 20 --per-host 125 "
-        "--cell 1.0 --duration 2 --json docs/results/bench-scale-lockstep.json"
+        "--cell 1.0 --duration 4 --json docs/results/bench-scale-lockstep.json"
     ),
     "lockstep": "swarm bench lockstep --whole --json docs/results/bench-lockstep.json",
     "host": "swarm bench host --batch 1 10 100 300 --json docs/results/bench-host.json",
@@ -48,40 +48,52 @@ COMMANDS = {
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
-        "1000 robots in 8 hosts fill both cores (per-thread CPU from /proc: hosts 8 x ~21 %, supervisor "
-        "~30 %): a host's Python spends ~100 µs per robot-tick, half of it taking in 1.7 states per robot "
-        "per tick (its own robots through the bus and its border cells', ~8 µs each to decode and check), "
-        "the rest the choice, the core and 125 puts; the supervisor's live metrics and logs are no longer "
-        "the limit (320 -> 12 ms per Metrics, receive threads 29 -> 11 %)"
+        "the figure varies from run to run: 0.24 and 1.06 % in runs of this command on the previous day, "
+        "5.8-15.9 % in three today (one with the default GC thresholds; the code of the morning, before "
+        "this round's changes, missed 8 % beside them). 8 hosts and the supervisor fill both cores "
+        "(per-thread CPU from /proc: hosts 1.54 cores, supervisor 0.42) and tick at the same t_k, so each "
+        "tick asks ~80 ms of CPU of 2 cores at once and the last host ends near the 50 ms deadline. A "
+        "host's main thread (py-spy): its 125 Zenoh puts 27 % (~14 µs each: Zenoh's routing and "
+        "serialisation), taking in states 20 %, the state messages 8 %, the neighbour choice ~10 %; 4 hosts "
+        "of 250 take less CPU per robot (0.0011 cores) and missed 1.9 % in one run"
     ),
     "agents per process, 50 Hz": (
-        "the same per-robot Python 2.5 times as often: 100 robots in 4 hosts hold 50 Hz (0.7 % misses), 200 "
-        "in 8 fill the cores"
+        "the same per-robot costs 2.5 times as often: 100 robots in 4 hosts hold 50 Hz (0 %), 200 in 8 "
+        "fill the cores (1.36 % here, 0.033 % in the previous run of this command)"
     ),
     "one process per agent": (
-        "each agent process takes ~14-16 % of a core at 50 Hz (~3 ms per 20 ms tick): the one-robot tick is "
-        "~0.4 ms, the rest wake-ups, Zenoh's threads and the kernel; 12 processes fill 2 cores (misses "
-        "6-45 % over four runs of this one command on 15 December, the machine's steal time varying)"
+        "beyond this machine: the raw baseline itself, one plain zenoh-python process per agent with "
+        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6 % at 30 "
+        "and 33 % at 36 (same run). An agent process costs 0.114 cores at N = 12 (raw 0.044): the "
+        "one-robot tick's Python (~0.2 ms: numpy on one-element arrays, `host` at B = 1), its put "
+        "fanned out to every peer in the calling thread, Zenoh's receive threads (~0.03 cores), the "
+        "loop's wake-ups; 24 such processes fill 2 cores"
     ),
     "per-robot cost in a host": (
         "per robot: one encoded 29-field AgentState and its publication, the in-memory bus's key matching "
         "(~5 µs), the peer table and neighbour choice; the vectorised core is a few µs of it"
     ),
     "exchange latency": (
-        "12 processes wake at the same t_k on 2 cores: a state waits for its receiver's turn on a core (and "
-        "its GIL); the raw ping-pong runs 2 processes"
+        "12 agent processes wake at the same t_k on 2 cores: a state waits for its receiver to get a core "
+        "and its GIL (each receiver's tick runs ~0.3 ms of Python); the raw ping-pong runs 2 otherwise idle "
+        "processes. Varies by run: p50 3.1 ms, p99 7.1 ms in the previous run of this command"
     ),
     "lockstep thesis-6.4": (
-        "12 processes: each wakes every tick for its neighbours' states (~1 ms of CPU per process per tick); "
-        "one host: the Python of 12 robots per tick (encode, put, decode 12 states, the core, the wait)"
+        "one host and the whole run met (one host 1.1-1.2 ms per tick before callbacks ran on Zenoh's "
+        "threads, 0.95 ms the day before). 12 processes: 9 times the raw ring in 12 processes, itself "
+        "CPU-bound (0.42 ms per tick, 1.9 cores): each agent process spends ~0.6 ms of CPU per tick "
+        "(0.43 ms of Python: a one-robot tick and a loop wake-up for its neighbours' states; 0.2 ms in "
+        "Zenoh's threads) and 12 share 2 cores"
     ),
     "lockstep, 1000 agents": (
-        "each host decodes its region's and border's states and computes the robots' reach sets in Python "
-        "every tick (8.5 s per tick before the windows and the reach fix)"
+        "8 hosts and the supervisor fill both cores: in a host the 125 puts (~16 % of its main thread), "
+        "the reach sets and neighbour choice (~20 %), taking in states; in the supervisor decoding and "
+        "recording every state (92-99 ms per tick in runs of 2 s)"
     ),
     "fast real time": (
-        "3 processes at 500 Hz must finish a tick (~0.4 ms of Python plus wake-ups) within 2 ms beside the "
-        "supervisor: 333 Hz misses 7 %, 500 Hz 47 %"
+        "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.4 cores per agent) "
+        "within 2 ms beside the supervisor on 2 cores: 8 % misses here, 0.94 % in the previous run of "
+        "this command (raw agents at the same rate: 0.36 %); 333 Hz holds"
     ),
 }
 
@@ -96,12 +108,20 @@ LIMITS = """## What limits scale here
 - **Messages per agent.** With flat keys every agent takes in every state: cost grows with N per
   agent and N² in all. Partitioned keys make it grow with the robots in the 9 cells around an
   agent (compare `msgs_received_per_agent_s` in the two lattice tables).
-- **Processes.** One process per agent costs ~65 MiB and a scheduler wake-up per message on 2
-  cores; `swarm host` shares the interpreter (states then wait in a Zenoh queue until the tick:
-  no Python per message until then).
+- **Processes.** One process per agent costs ~65 MiB, its own Zenoh threads and a wake-up per
+  message on 2 cores; even plain zenoh-python, one process per agent and every state to every
+  process, misses 6 % of its 50 Hz ticks at 30 processes here (`scale` above). `swarm host`
+  shares the interpreter (states then wait in a Zenoh queue until the tick: no Python per message
+  until then).
+- **Aligned ticks.** Every node ticks at the same t_k on the mission clock (the thesis's sampling
+  instants), so a tick's CPU is asked of the 2 cores at once: the last node to get a core ends
+  its tick late even when the average load would fit.
 - **Lockstep** has no barrier through the supervisor any more (it grants windows of 256 ticks and
   records from the agents' logs): a tick's wall time is the chain of neighbours' ticks, each a
   wake-up of its process for the states it waits on.
+- **Zenoh's callbacks** run on Zenoh's own threads (`indirect=False`, swarm/runtime/zenoh_bus.py):
+  with zenoh-python's default, a Python thread per subscription, every local put handed the GIL
+  to a woken thread and waited to get it back (half of one host's lockstep tick).
 
 Profiles were taken with py-spy (`pip install -e '.[profile]'`, then
 `py-spy record --gil -d 6 -f raw -o prof.txt -p PID` on a `swarm host` process of
@@ -297,10 +317,12 @@ def render(results: Path) -> str:
     if d := load("scale-lockstep"):
         lcols = ["agents", "processes", "sim_s_per_wall_s", "wall_ms_per_tick", "cpu_per_agent"]
         lcols += ["rss_mib_per_process", "note"]
+        dur = float(d.get("settings", {}).get("duration", 2.0))
         body = (
-            "The lattice demo in lockstep (dt 50 ms), 125 agents per host process, cells of 1 m, 2 s of mission "
-            "time (40 ticks). Every tick is a barrier across all processes; the wall time per tick grows faster "
-            "than N (per-message loop callbacks in each host, the supervisor taking in every state).\n\n"
+            f"The lattice demo in lockstep (dt 50 ms), 125 agents per host process, cells of 1 m, {dur:g} s of "
+            f"mission time ({round(dur / 0.05)} ticks). Every tick is a barrier across all processes; the wall "
+            "time per tick grows faster than N: the processes share 2 cores, and each host's intake, reach sets "
+            "and puts and the supervisor's decoding and recording of every state all grow with N.\n\n"
         )
         body += table(annotate(d["points"]), lcols) + ratios(d)
         out.append(section("Lockstep scale", "scale-lockstep", body))
