@@ -91,6 +91,35 @@ def _say(tag: str, payload: object = None) -> None:
     print(tag if payload is None else f"{tag} {json.dumps(payload)}", flush=True)
 
 
+def _handshake(session: Any, prefix: str, me: int, procs: int) -> str | None:
+    """Say READY once this process has heard every other worker process (their declarations, made
+    before their hellos, came first), then return the parent's start line (None: it gave up)."""
+    others: set[str] = set()
+    heard = threading.Event()
+
+    def on_hello(s: Any) -> None:
+        who = str(s.key_expr).rsplit("/", 1)[-1]
+        if who != str(me):
+            others.add(who)
+            if len(others) >= procs - 1:
+                heard.set()
+
+    hello_sub = session.declare_subscriber(f"{prefix}/hello/*", on_hello)
+    hello = session.declare_publisher(f"{prefix}/hello/{me}")
+    start_line: list[str] = []
+    reader = threading.Thread(target=lambda: start_line.append(sys.stdin.readline()), daemon=True)
+    reader.start()
+    said = False
+    while reader.is_alive():
+        hello.put(b"hi")
+        if (heard.is_set() or procs == 1) and not said:
+            _say("READY")
+            said = True
+        reader.join(0.05)
+    hello_sub.undeclare()
+    return start_line[0] if start_line and start_line[0] else None
+
+
 def _worker_steps(a: argparse.Namespace) -> int:
     n, rate, me, procs = a.n, a.rate, a.index, a.procs
     period = 1.0 / rate
@@ -131,34 +160,11 @@ def _worker_steps(a: argparse.Namespace) -> int:
     pubs = {i: session.declare_publisher(keys[i]) for i in mine}
     pad = bytes(max(0, a.size - _STAMP.size))
 
-    # Ready once this process has heard every other agent process (their declarations came first).
-    others: set[str] = set()
-    heard = threading.Event()
-
-    def on_hello(s: Any) -> None:
-        who = str(s.key_expr).rsplit("/", 1)[-1]
-        if who != str(me):
-            others.add(who)
-            if len(others) >= procs - 1:
-                heard.set()
-
-    hello_sub = session.declare_subscriber(f"{a.prefix}/hello/*", on_hello)
-    hello = session.declare_publisher(f"{a.prefix}/hello/{me}")
-    start_line: list[str] = []
-    reader = threading.Thread(target=lambda: start_line.append(sys.stdin.readline()), daemon=True)
-    reader.start()
-    said = False
-    while reader.is_alive():
-        hello.put(b"hi")
-        if heard.is_set() and not said:
-            _say("READY")
-            said = True
-        reader.join(0.05)
-    hello_sub.undeclare()
-    if not start_line or not start_line[0].startswith("START "):  # the parent gave up: no run
+    start = _handshake(session, a.prefix, me, procs)
+    if start is None or not start.startswith("START "):  # the parent gave up: no run
         session.close()
         return 1
-    t0 = float(start_line[0].split()[1])
+    t0 = float(start.split()[1])
     w0, w1 = t0 + a.warmup, t0 + a.warmup + a.seconds
 
     steps = [0]
@@ -306,30 +312,8 @@ def _worker_ring(a: argparse.Namespace) -> int:
     pubs = [session.declare_publisher(f"{a.prefix}/r/{i}", congestion_control=block) for i in mine]
     tick = struct.Struct("<q")
     pad = bytes(max(0, a.size - tick.size))
-    others: set[str] = set()
-    heard = threading.Event()
-
-    def on_hello(s: Any) -> None:
-        who = str(s.key_expr).rsplit("/", 1)[-1]
-        if who != str(me):
-            others.add(who)
-            if len(others) >= procs - 1:
-                heard.set()
-
-    hello_sub = session.declare_subscriber(f"{a.prefix}/hello/*", on_hello)
-    hello = session.declare_publisher(f"{a.prefix}/hello/{me}")
-    start_line: list[str] = []
-    reader = threading.Thread(target=lambda: start_line.append(sys.stdin.readline()), daemon=True)
-    reader.start()
-    said = False
-    while reader.is_alive():
-        hello.put(b"hi")
-        if (heard.is_set() or procs == 1) and not said:
-            _say("READY")
-            said = True
-        reader.join(0.05)
-    hello_sub.undeclare()
-    if not start_line or not start_line[0].startswith("START"):
+    start = _handshake(session, a.prefix, me, procs)
+    if start is None or not start.startswith("START"):  # the parent gave up: no run
         session.close()
         return 1
     last = dict.fromkeys(need, -1)

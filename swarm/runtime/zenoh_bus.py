@@ -1,8 +1,8 @@
 """The bus over a real Zenoh session (the one every swarm process uses).
 
 Subscriber callbacks run on Zenoh's threads (directly, not in a Python thread per subscription:
-see subscribe); an inbox is a Zenoh RingChannel, so states wait
-inside Zenoh and cost no Python until they are drained. Requests run Zenoh's blocking get in a
+see subscribe); an inbox is a Zenoh RingChannel, so states wait inside Zenoh and cost no Python
+until they are drained. Requests run Zenoh's blocking get in a
 worker thread. Closing the bus undeclares what is still open, then closes the session.
 """
 
@@ -92,10 +92,10 @@ class ZenohBus:
 
         # indirect=False: the callback runs on the Zenoh thread that routes the sample (for this
         # session's own puts, the putting thread), not in a Python thread of its own per subscription
-        # fed by a channel. swarm's callbacks are short and never block or call Zenoh, and every
-        # zenoh-python call releases the GIL, so a Zenoh thread waiting for the GIL cannot deadlock
-        # on us. Measured (swarm bench lockstep, one host of 12): 1.0-1.4 -> 0.70-0.76 ms per tick,
-        # as each put no longer hands the GIL to a woken subscriber thread and waits to get it back.
+        # fed by a channel. swarm's callbacks are short (no waiting but a brief lock, no Zenoh call)
+        # and every zenoh-python call releases the GIL, so a Zenoh thread waiting for the GIL cannot
+        # deadlock on us. Measured (swarm bench lockstep, one host of 12): 1.1-1.2 -> 0.51-0.61 ms per
+        # tick, as each put no longer hands the GIL to a woken subscriber thread and waits for it back.
         handler = zenoh.handlers.Callback(on_sample, indirect=False)
         return self._track(self.session.declare_subscriber(key_expr, handler))
 
