@@ -49,7 +49,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -446,6 +446,27 @@ def _common_args(topology: str, size: int) -> tuple[list[str], list[_Child]]:
     return args, started
 
 
+def _run_workers(
+    kind: str, args: list[str], processes: int, started: list[_Child], start: Callable[[], str], timeout: float
+) -> list[Any]:
+    """Start `processes` workers (the first listens), wait until every one is READY, send them the
+    start line, and return their RESULTs; every child (those already in `started` too) is closed."""
+    try:
+        workers = [
+            _Child(kind, [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(processes)
+        ]
+        started += workers
+        for w in workers:
+            w.expect("READY", 60.0)
+        line = start()
+        for w in workers:
+            w.send(line)
+        return [w.expect("RESULT", timeout) for w in workers]
+    finally:
+        for c in reversed(started):
+            c.close()
+
+
 def payload_size() -> int:
     """Bytes of one encoded AgentState (the parent's only use of swarm code)."""
     from swarm.bench.common import payload_size as size
@@ -472,20 +493,9 @@ def steps(
     args, children = _common_args(topology, size)
     args += ["--n", str(n), "--rate", str(rate), "--seconds", str(seconds), "--warmup", str(warmup)]
     args += ["--phase", phase, "--subscribe", subscribe, "--procs", str(processes)]
-    try:
-        workers = [
-            _Child("_steps", [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(processes)
-        ]
-        children += workers
-        for w in workers:
-            w.expect("READY", 60.0)
-        t0 = time.monotonic() + 0.3
-        for w in workers:
-            w.send(f"START {t0!r}")
-        parts = [w.expect("RESULT", warmup + seconds + 60.0) for w in workers]
-    finally:
-        for c in reversed(children):
-            c.close()
+    parts = _run_workers(
+        "_steps", args, processes, children, lambda: f"START {time.monotonic() + 0.3!r}", warmup + seconds + 60.0
+    )
     total = sum(p["steps"] for p in parts)
     misses = sum(p["misses"] for p in parts)
     return {
@@ -544,19 +554,7 @@ def ring(
     size = payload_size() if size is None else size
     args, children = _common_args("peer", size)
     args += ["--n", str(n), "--procs", str(processes), "--ticks", str(ticks), "--warmup-ticks", str(warmup_ticks)]
-    try:
-        workers = [
-            _Child("_ring", [*args, "--index", str(i), *(["--listen"] if i == 0 else [])]) for i in range(processes)
-        ]
-        children += workers
-        for w in workers:
-            w.expect("READY", 60.0)
-        for w in workers:
-            w.send("START")
-        parts = [w.expect("RESULT", 120.0 + ticks * 0.05) for w in workers]
-    finally:
-        for c in reversed(children):
-            c.close()
+    parts = _run_workers("_ring", args, processes, children, lambda: "START", 120.0 + ticks * 0.05)
     wall = max(p["wall_s"] for p in parts)
     return {
         "agents": n,
