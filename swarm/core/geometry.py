@@ -21,36 +21,37 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
     return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
-def sinc(x: ArrayLike) -> FloatArray:
-    """sin(x)/x, evaluated stably near x = 0 (limit 1, (4.55))."""
+def _near_zero(x: ArrayLike) -> tuple[FloatArray, NDArray[np.bool_], FloatArray, FloatArray]:
+    """x as floats, where it is within the series' range, x with those entries set to 1, and x^2."""
     x = np.asarray(x, dtype=float)
     small = np.abs(x) < _SERIES_BELOW
-    safe = np.where(small, 1.0, x)
-    x2 = x * x
+    return x, small, np.where(small, 1.0, x), x * x
+
+
+def _sinc_of(x: FloatArray, small: NDArray[np.bool_], safe: FloatArray, x2: FloatArray) -> FloatArray:
     return np.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, np.sin(safe) / safe)
+
+
+def _cosc_of(x: FloatArray, small: NDArray[np.bool_], safe: FloatArray, x2: FloatArray) -> FloatArray:
+    # -2 sin^2(x/2)/x avoids the cancellation in cos(x) - 1 for moderate x too.
+    return np.where(small, -x / 2.0 + x * x2 / 24.0, -2.0 * np.sin(0.5 * safe) ** 2 / safe)
+
+
+def sinc(x: ArrayLike) -> FloatArray:
+    """sin(x)/x, evaluated stably near x = 0 (limit 1, (4.55))."""
+    return _sinc_of(*_near_zero(x))
 
 
 def cosc(x: ArrayLike) -> FloatArray:
     """(cos(x) - 1)/x, evaluated stably near x = 0 (limit 0, (4.55))."""
-    x = np.asarray(x, dtype=float)
-    small = np.abs(x) < _SERIES_BELOW
-    safe = np.where(small, 1.0, x)
-    x2 = x * x
-    # -2 sin^2(x/2)/x avoids the cancellation in cos(x) - 1 for moderate x too.
-    exact = -2.0 * np.sin(0.5 * safe) ** 2 / safe
-    return np.where(small, -x / 2.0 + x * x2 / 24.0, exact)
+    return _cosc_of(*_near_zero(x))
 
 
 def sinc_cosc(x: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """(sinc(x), cosc(x)) in one pass, bit for bit the two functions above (the plant step needs
-    both every tick, and at a few robots numpy's per-call cost is most of it)."""
-    x = np.asarray(x, dtype=float)
-    small = np.abs(x) < _SERIES_BELOW
-    safe = np.where(small, 1.0, x)
-    x2 = x * x
-    s = np.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, np.sin(safe) / safe)
-    c = np.where(small, -x / 2.0 + x * x2 / 24.0, -2.0 * np.sin(0.5 * safe) ** 2 / safe)
-    return s, c
+    """(sinc(x), cosc(x)) from one preparation of x (the plant step and the laws need both every
+    tick, and at a few robots numpy's per-call cost is most of it)."""
+    near = _near_zero(x)
+    return _sinc_of(*near), _cosc_of(*near)
 
 
 def rotate(theta: ArrayLike, vec: ArrayLike) -> FloatArray:
