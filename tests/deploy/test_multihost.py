@@ -32,6 +32,9 @@ LEASE_S = 1.0  # deploy/zenoh/*.json5: transport/link/tx/lease
 #: Beyond the lease, the router flushes the dead link for one keep-alive period (lease/4) before it
 #: closes the session and routes the liveliness DELETE: measured 1.25-1.35 s in all (lease 1 s).
 DETECTION_SLACK_S = 0.6
+#: Agents the fault did not cut may blink: their tokens re-declared by the router as the cut link
+#: closes, gone and back within this (check_reformed; the runtime's `lost` gap of such an agent).
+BLINK_S = 0.5
 #: Zenoh 1.10 limitation, measured: when several sessions die at once, the router's close of one
 #: can block on undeclaring towards another dead one, whose DELETE then comes only at the heal.
 #: Agents stop coupling with a neighbour whose data is older than this (agents' --max-age default).
@@ -143,8 +146,8 @@ def check_reformed(d: Deployment, codes: dict[str, int | None], lost: set[int] |
         assert summary["runtime"]["stopped"] == "degraded"
         gone = summary["runtime"]["lost"]
         assert lost <= {x["agent"] for x in gone}, gone
-        # Others may blink (the router re-declares their tokens as the cut link closes: < 0.5 s).
-        assert all((x["gap_s"] or 0.0) < 0.5 for x in gone if x["agent"] not in lost), gone
+        # Others may blink (the router re-declares their tokens as the cut link closes).
+        assert all((x["gap_s"] or 0.0) < BLINK_S for x in gone if x["agent"] not in lost), gone
     assert codes == expect, (codes, {n: d.log(n)[-2000:] for n, c in codes.items() if c != expect[n]})
     m = summary["metrics"]
     assert max(m["final_e_norm_m"]) < 0.1, m["final_e_norm_m"]
@@ -175,8 +178,11 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
         )
         print("liveliness drop after the cut [s]:", [round(x, 2) for x in detection])
         assert detection[0] <= LEASE_S + DETECTION_SLACK_S, detection  # see the limitation above
-        for agent in (4, 5, 6):  # the other host never lost the router
-            assert not any(e["kind"] == "agent-left" and e["agents"] == [agent] for e in events)
+        for agent in (4, 5, 6):  # the other host never lost the router: at most a blink of its tokens
+            # (as check_reformed allows: the router re-declares them as the cut link closes, < 0.5 s)
+            for t_left in (e["t"] for e in events if e["kind"] == "agent-left" and e["agents"] == [agent]):
+                back = [e["t"] - t_left for e in events if e["kind"] == "agent-joined" and e["agents"] == [agent]]
+                assert any(0.0 <= dt < BLINK_S for dt in back), (agent, t_left, back)
         # The other host's agents stop coupling with the cut ones within the data age limit.
         cut_at = max(s for s, _ in silent.values())
         healed_at = min(b for _, b in silent.values())
