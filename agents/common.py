@@ -14,7 +14,8 @@ import re
 import signal
 import sys
 import tempfile
-from collections.abc import Callable, Coroutine, Mapping, Sequence
+from collections.abc import Callable, Coroutine, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args, get_origin
@@ -154,11 +155,28 @@ def setup_logging(level: str | None = None) -> None:
     zenoh.init_log_from_env_or("error")  # Zenoh's own log: RUST_LOG=zenoh=debug etc.
 
 
-def on_stop_signals(stop: Callable[[], None]) -> None:
-    """SIGINT and SIGTERM call `stop` on the running event loop."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def stop_signals(stop: Callable[[], None]) -> Iterator[None]:
+    """SIGINT and SIGTERM call `stop` on the running event loop while the block runs; after it, the
+    handlers from before the block are back.
+
+    They must go before `asyncio.run` closes the loop: the loop closes its wake-up pipe first and
+    drops its handlers after, and a signal in between (the launcher's SIGTERM to an agent that is
+    already stopping) makes CPython print an OSError traceback for the closed pipe."""
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    before = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+    for sig in STOP_SIGNALS:
         loop.add_signal_handler(sig, stop)
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            loop.remove_signal_handler(sig)  # the last one also unsets the wake-up fd
+            if handler is not None:
+                signal.signal(sig, handler)
 
 
 def run_node(
@@ -211,8 +229,8 @@ async def run_robots(bus: Bus, formation: str, ids: list[int], options: AgentOpt
     from swarm.runtime.agent import run_agents
 
     stop = asyncio.Event()
-    on_stop_signals(stop.set)
-    await run_agents(bus, formation, ids, options, stop)
+    with stop_signals(stop.set):
+        await run_agents(bus, formation, ids, options, stop)
 
 
 # ---- for agents/dashboard.py until it reads Settings itself (then remove)

@@ -24,7 +24,7 @@ import numpy as np
 import rerun as rr
 import zenoh
 
-from agents.common import add_zenoh_options, pick, session_config, setup_logging
+from agents.common import add_zenoh_options, pick, session_config, setup_logging, stop_signals
 from swarm.io.dashboard import Dashboard, RerunSink
 from swarm.runtime.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus, zenoh_config
 
@@ -94,15 +94,13 @@ def _env_list(name: str) -> list[str]:
 
 async def record(formation: str, conf: zenoh.Config, sink: RerunSink, stopping: threading.Event) -> Dashboard:
     """Run the dashboard until the supervisor's Control(stop), SIGINT or SIGTERM."""
-    loop = asyncio.get_running_loop()
     stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
-    if stopping.is_set():  # a signal came while the recording and the session were being set up
-        stop.set()
-    with ZenohBus(conf) as bus:
-        dash = Dashboard(bus, formation, sink)
-        await dash.run(stop)
+    with stop_signals(stop.set):
+        if stopping.is_set():  # a signal came while the recording and the session were being set up
+            stop.set()
+        with ZenohBus(conf) as bus:
+            dash = Dashboard(bus, formation, sink)
+            await dash.run(stop)
     return dash
 
 

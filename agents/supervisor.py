@@ -7,7 +7,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.common import add_flags, add_zenoh_flags, on_stop_signals, prepare_out, run_node, zenoh_conf
+from agents.common import add_flags, add_zenoh_flags, prepare_out, stop_signals, run_node, zenoh_conf
 from swarm.exceptions import ScenarioError
 from swarm.runtime.formation import runtime_refusal
 from swarm.runtime.outcome import exit_code
@@ -47,8 +47,8 @@ async def node(settings: Settings) -> int:
             join_timeout_s=settings.join_timeout,
             allowed=settings.allow,
         )
-        on_stop_signals(sup.interrupt)
-        summary = await sup.run()
+        with stop_signals(sup.interrupt):
+            summary = await sup.run()
     log.info("supervisor: results in %s (%s)", out, summary["runtime"]["stopped"])
     return exit_code(summary)  # 0 completed, 1 degraded, 2 aborted, 130 interrupted
 
