@@ -7,7 +7,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.common import add_flags, add_zenoh_flags, prepare_out, stop_signals, run_node, zenoh_conf
+from agents.common import add_flags, add_zenoh_flags, prepare_out, run_node, stop_signals, zenoh_conf
 from swarm.exceptions import ScenarioError
 from swarm.runtime.formation import runtime_refusal
 from swarm.runtime.outcome import exit_code

@@ -41,6 +41,7 @@ COMMANDS = {
     "fidelity": "swarm bench fidelity --json docs/results/bench-fidelity.json",
     "fastrt": "swarm bench fastrt --json docs/results/bench-fastrt.json",
     "dashboard": "swarm bench dashboard -n 12 --duration 30 --json docs/results/bench-dashboard.json",
+    "dashboard-large": "swarm bench dashboard --large --duration 20 --json docs/results/bench-dashboard-large.json",
     "tick": "swarm bench tick -n 100 --batch 1 100 --json docs/results/bench-tick.json",
 }
 
@@ -413,6 +414,17 @@ def render(results: Path) -> str:
     if d := load("dashboard"):
         body = table([d], ["robots", "rate_hz", "duration_s", "dashboard_cpu_fraction_of_one_core", "lag_p50_ms"])
         out.append(section("Dashboard", "dashboard", body))
+    if d := load("dashboard-large"):
+        cols = ["dashboard", "achieved_rate_hz", "deadline_miss_pct", "dashboard_cpu_fraction_of_one_core"]
+        cols += ["states_logged", "states_decimated", "lag_p50_ms", "lag_max_ms"]
+        body = (
+            f"`{d['command']}` at {d['rate_hz']} Hz for {d['duration_s']:g} s, launched twice in one invocation: "
+            "without the dashboard, then with it (the robots' misses without it are the yardstick). Past "
+            "5000 states/s the dashboard draws 1 state in n from the robots' state logs (sent every 1 s at "
+            "a thousand robots: the lag) and, past 50 robots, summarises the formation in a few entities.\n\n"
+            + table(d["points"], cols)
+        )
+        out.append(section("Dashboard with a thousand robots", "dashboard-large", body))
     out.append(LIMITS)
     if missing:
         out.append("Not measured yet: " + ", ".join(missing) + ".\n")

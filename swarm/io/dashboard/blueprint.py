@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 import rerun.blueprint as rrb
 
+from swarm.io.dashboard.model import PER_ROBOT_MAX
+
 TIMELINE = "mission_time"
 TICKS = "tick"  # lockstep only
 TRAIL_S = 30.0  # the visible time range of the trails
@@ -36,7 +38,8 @@ def colour(agent: int) -> list[int]:
 
 
 def blueprint(n_robots: int, safety: bool = False) -> rrb.Blueprint:
-    """The layout for n_robots; with `safety` (a [safety] section) also the filter's activity plot."""
+    """The layout for n_robots; with `safety` (a [safety] section) also the filter's activity plot.
+    Past PER_ROBOT_MAX robots the series are the formation's summary (swarm/io/dashboard/sink.py)."""
     trail = rrb.VisibleTimeRanges(
         rrb.VisibleTimeRange(
             TIMELINE,
@@ -45,18 +48,27 @@ def blueprint(n_robots: int, safety: bool = False) -> rrb.Blueprint:
         )
     )
     overrides: dict[Any, Any] = {}
-    for i in range(1, n_robots + 1):
-        overrides[f"plane/trails/actual/{i}"] = trail
-        overrides[f"plane/trails/desired/{i}"] = trail
+    large = n_robots > PER_ROBOT_MAX
+    for i in [""] if large else [f"/{i}" for i in range(1, n_robots + 1)]:
+        overrides[f"plane/trails/actual{i}"] = trail
+        overrides[f"plane/trails/desired{i}"] = trail
     plane = rrb.Spatial2DView(origin="plane", name="Formation (x, y) [m]", overrides=overrides)
+    errors = (
+        [rrb.TimeSeriesView(origin="errors", name=f"tracking error ||e_i|| of {n_robots} robots: max, median [m]")]
+        if large
+        else [
+            rrb.TimeSeriesView(origin="errors/e_x", name="tracking error e_x [m]"),
+            rrb.TimeSeriesView(origin="errors/e_y", name="tracking error e_y [m]"),
+        ]
+    )
+    loop = "loop rate: min, median [Hz]; max neighbour age [ms]" if large else "loop rate [Hz], neighbour age [ms]"
     series = rrb.Vertical(
-        rrb.TimeSeriesView(origin="errors/e_x", name="tracking error e_x [m]"),
-        rrb.TimeSeriesView(origin="errors/e_y", name="tracking error e_y [m]"),
+        *errors,
         rrb.TimeSeriesView(origin="coordination", name="max ||sigma_ij|| [m]"),
         rrb.TimeSeriesView(origin="proximity", name="min pair distance, d_s [m]"),
         *([rrb.TimeSeriesView(origin="safety", name="robots with the safety filter active")] if safety else []),
         rrb.TimeSeriesView(origin="metrics", name="I(t), V(t), components"),
-        rrb.TimeSeriesView(origin="loop", name="loop rate [Hz], neighbour age [ms]"),
+        rrb.TimeSeriesView(origin="loop", name=loop),
     )
     return rrb.Blueprint(
         rrb.Vertical(

@@ -12,7 +12,7 @@ as columns, everything to log since the last take.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +23,11 @@ from swarm.core.reference import centre_state
 from swarm.runtime.messages import AgentState, Event, Metrics, Reference
 from swarm.scenario import Scenario
 
+#: Past this many robots the dashboard summarises the formation instead of drawing each robot's own
+#: entities: those cost ~0.9 ms of Rerun logging per robot and batch, and a thousand robots drawn
+#: four times a second needed more than three cores (the sink's write, timed on this machine).
+PER_ROBOT_MAX = 50
+HULL_ABOVE = 32  # sigma_max: past this many robots, over the corners of their errors' hull only
 GRAPH_EVERY_S = 0.1  # the graph is re-logged when it changes, and at least this often (mission time)
 WARN_EVENTS = ("perturbation", "agent-left", "messages-dropped")
 #: A robot's safety filter at a tick (RobotRows.safety): left its input alone, changed it, or
@@ -86,6 +91,24 @@ class MetricRows:
 
 
 @dataclass(frozen=True)
+class SummaryRow:
+    """A large formation (more than PER_ROBOT_MAX robots) at one take: every live robot's latest
+    pose, and the figures over them that stand in for the per-robot series."""
+
+    t: float  # the newest of the robots' latest states
+    tick: int
+    ids: np.ndarray  # (N,)
+    xy: FloatArray  # (N, 2)
+    theta: FloatArray  # (N,)
+    safety: np.ndarray  # (N,) SAFETY_OFF, SAFETY_ACTIVE or SAFETY_INFEASIBLE
+    error_max: float  # max ||e_i|| [m]
+    error_median: float
+    rate_min_hz: float  # NaN where no loop period is known yet
+    rate_median_hz: float
+    nbr_age_max_ms: float
+
+
+@dataclass(frozen=True)
 class TextRow:
     t: float
     text: str
@@ -98,6 +121,7 @@ class Batch:
 
     lockstep: bool  # also index by tick
     extent: float  # the scene's size [m] (1 before a reference): marker sizes scale with it
+    large: bool = False  # more than PER_ROBOT_MAX robots: summarised (summary), not drawn one by one
     safety_distance: float | None = None  # d_s [m] of the current scenario, None without [safety]
     layout: Layout | None = None
     robots: dict[int, RobotRows] = field(default_factory=dict)
@@ -105,10 +129,35 @@ class Batch:
     graphs: list[GraphFrame] = field(default_factory=list)
     metrics: MetricRows | None = None
     texts: list[TextRow] = field(default_factory=list)
+    summary: SummaryRow | None = None
 
     @property
     def empty(self) -> bool:
         return not (self.layout or self.robots or self.coordination or self.graphs or self.metrics or self.texts)
+
+
+def summary_row(states: Mapping[int, AgentState]) -> SummaryRow:
+    """The SummaryRow of these robots' states (at least one)."""
+    ids = np.array(sorted(states), dtype=np.int64)
+    rows = [states[int(i)] for i in ids]
+    a = np.array([(s.t, s.x, s.y, s.theta, s.e_x, s.e_y, s.loop_period_s, s.nbr_age_max_s) for s in rows], dtype=float)
+    newest = int(np.argmax(a[:, 0]))
+    norms = np.hypot(a[:, 4], a[:, 5])
+    known = a[:, 6] > 0
+    rates = 1.0 / a[known, 6]
+    return SummaryRow(
+        t=float(a[newest, 0]),
+        tick=rows[newest].tick,
+        ids=ids,
+        xy=a[:, 1:3],
+        theta=a[:, 3],
+        safety=np.array([safety_code(s) for s in rows], dtype=np.int8),
+        error_max=float(norms.max()),
+        error_median=float(np.median(norms)),
+        rate_min_hz=float(rates.min()) if known.any() else math.nan,
+        rate_median_hz=float(np.median(rates)) if known.any() else math.nan,
+        nbr_age_max_ms=float(1e3 * a[:, 7].max()),
+    )
 
 
 def mutual_edges(states: Mapping[int, AgentState]) -> Edges:
@@ -129,7 +178,31 @@ def sigma_max(errors: FloatArray) -> float:
     e = np.asarray(errors, dtype=float).reshape(-1, 2)
     if len(e) < 2:
         return 0.0
+    if len(e) > HULL_ABOVE:
+        e = convex_hull(e)  # the farthest pair is two of its corners: 35 -> ~2 ms at 1000 robots
     return float(np.linalg.norm(e[:, None, :] - e[None, :, :], axis=-1).max())
+
+
+def convex_hull(points: FloatArray) -> FloatArray:
+    """The corners of the convex hull of points (N, 2) (Andrew's monotone chain; collinear points
+    on an edge left out); all the distinct points if there are fewer than three."""
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).tolist())))
+    if len(pts) < 3:
+        return np.array(pts, dtype=float).reshape(-1, 2)
+
+    def chain(seq: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for x, y in seq:
+            while len(out) >= 2:
+                (ax, ay), (bx, by) = out[-2], out[-1]
+                if (bx - ax) * (y - ay) - (by - ay) * (x - ax) > 0:
+                    break
+                out.pop()
+            out.append((x, y))
+        return out
+
+    lower, upper = chain(pts), chain(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1], dtype=float)
 
 
 def scene_extent(s: Scenario) -> float:
@@ -186,6 +259,11 @@ class FormationModel:
         self._metrics: list[tuple[float, ...]] = []
         self._texts: list[TextRow] = []
 
+    @property
+    def large(self) -> bool:
+        """More robots than PER_ROBOT_MAX: summarised, and coordinated once per batch of states."""
+        return self._size > PER_ROBOT_MAX
+
     # ---- input ----
 
     def on_reference(self, msg: Reference) -> None:
@@ -207,9 +285,10 @@ class FormationModel:
         text = f"reference revision {msg.revision} ({scenario.name}, {msg.mode}, period {self.period_s * 1e3:g} ms)"
         self._texts.append(TextRow(self._t_last, text, "INFO"))
 
-    def on_state(self, s: AgentState) -> bool:
+    def on_state(self, s: AgentState, coordinate: bool = True) -> bool:
         """Take one robot's state; False if it is outside the mission (before tick 0, after the last)
-        or the second exchange of a tick already drawn (stage 1: the same pose, with e_i')."""
+        or the second exchange of a tick already drawn (stage 1: the same pose, with e_i').
+        coordinate=False: the caller calls coordinate() once after a batch of states."""
         if s.tick < 0 or s.stage > 0 or (self.steps is not None and s.tick > self.steps):
             return False
         rate = 1.0 / s.loop_period_s if s.loop_period_s > 0 else math.nan
@@ -219,7 +298,8 @@ class FormationModel:
         self.latest[s.agent] = s
         self._t_last = max(self._t_last, s.t)
         self.states += 1
-        self._coordinate()
+        if coordinate:
+            self.coordinate()
         return True
 
     def on_metrics(self, m: Metrics) -> None:
@@ -245,11 +325,11 @@ class FormationModel:
             self.alive.add(agent)
         else:
             self.alive.discard(agent)
-            self._coordinate()  # the robots still there may all be past the last tick already
+            self.coordinate()  # the robots still there may all be past the last tick already
 
     # ---- derived ----
 
-    def _coordinate(self) -> None:
+    def coordinate(self) -> None:
         """When every live robot has reached a new tick: sigma and the centre; the graph when it changes."""
         if not self.alive or not self.alive <= self.latest.keys():
             return  # a live robot has sent no state of the mission yet
@@ -273,14 +353,22 @@ class FormationModel:
     # ---- output ----
 
     def take(self) -> Batch:
-        """Everything to log since the last take (then forgotten here)."""
+        """Everything to log since the last take (then forgotten here). A large formation is
+        coordinated here, once per take, not at every state (one coordination costs ~5 ms at a
+        thousand robots)."""
+        if self.large:
+            self.coordinate()
         b = Batch(
             lockstep=self.mode == "lockstep",
             extent=self.extent,
+            large=self.large,
             safety_distance=safety_distance(self.scenario),
             layout=self._layout,
         )
         self._layout = None
+        live = {a: self.latest[a] for a in self.alive if a in self.latest}
+        if self.large and self._robots and live:
+            b.summary = summary_row(live)
         for i, rows in self._robots.items():
             if rows:
                 a = np.array(rows, dtype=float)

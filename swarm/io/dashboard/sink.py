@@ -20,6 +20,14 @@ Entities
   safety/active               how many robots' safety filters changed their input (with [safety])
   loop/rate_hz/<i>, loop/nbr_age_ms/<i>      loop statistics
   events                      perturbations, edges, joins/leaves, reference changes, drops
+
+A large formation (more than PER_ROBOT_MAX robots, swarm/io/dashboard/model.py) is summarised
+instead: a few entities for all robots, so a batch costs a few calls however many robots there are.
+  plane/robots                every live robot's heading arrow (latest), at each batch
+  plane/trails/actual, plane/trails/desired   the states drawn, one row per mission time
+  plane/safety                rings round the robots whose filter acts (latest), at each batch
+  errors/norm/max, errors/norm/median        max and median ||e_i|| over the live robots
+  loop/rate_hz/min, loop/rate_hz/median, loop/nbr_age_ms/max
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import numpy as np
 import rerun as rr
 
 from swarm.io.dashboard.blueprint import (
+    _PALETTE,
     MIN_DISTANCE_RGB,
     SAFETY_ACTIVE_RGB,
     SAFETY_DISTANCE_RGB,
@@ -40,6 +49,7 @@ from swarm.io.dashboard.blueprint import (
     colour,
 )
 from swarm.io.dashboard.model import (
+    PER_ROBOT_MAX,
     SAFETY_INFEASIBLE,
     SAFETY_OFF,
     Batch,
@@ -47,6 +57,16 @@ from swarm.io.dashboard.model import (
     Layout,
     MetricRows,
     RobotRows,
+    SummaryRow,
+)
+
+#: The large formation's summary series: entity, legend.
+SUMMARY_SERIES = (
+    ("errors/norm/max", "max ||e_i||"),
+    ("errors/norm/median", "median ||e_i||"),
+    ("loop/rate_hz/min", "min loop rate"),
+    ("loop/rate_hz/median", "median loop rate"),
+    ("loop/nbr_age_ms/max", "max neighbour age"),
 )
 
 
@@ -75,9 +95,14 @@ class RerunSink:
     def write(self, b: Batch) -> None:
         if b.layout is not None:
             self._layout(b.layout)
-        for i, rows in b.robots.items():
-            self._robot(i, rows, b.extent, b.lockstep)
-            self._safety(i, rows, b, b.lockstep)
+        if b.large:
+            self._trails(b)
+            if b.summary is not None:
+                self._summary(b.summary, b)
+        else:
+            for i, rows in b.robots.items():
+                self._robot(i, rows, b.extent, b.lockstep)
+                self._safety(i, rows, b, b.lockstep)
         if b.coordination is not None:
             self._coordination(b.coordination, b.extent, b.lockstep)
         for g in b.graphs:
@@ -94,7 +119,10 @@ class RerunSink:
         rec = self.rec
         if lay.relayout:
             rec.send_blueprint(blueprint(lay.size, safety=lay.safety_distance is not None))
-            for i in range(1, lay.size + 1):
+            if lay.size > PER_ROBOT_MAX:
+                for k, (entity, name) in enumerate(SUMMARY_SERIES):
+                    rec.log(entity, rr.SeriesLines(colors=[colour(1 + k % 2)], names=[name]), static=True)
+            for i in range(1, lay.size + 1 if lay.size <= PER_ROBOT_MAX else 1):
                 style = rr.SeriesLines(colors=[colour(i)], names=[f"robot {i}"])
                 rec.log(f"errors/e_x/{i}", style, static=True)
                 rec.log(f"errors/e_y/{i}", style, static=True)
@@ -148,6 +176,57 @@ class RerunSink:
                 rr.Points2D.from_fields(colors=[[*col, 90]], radii=[0.7 * radius]),
                 static=True,
             )
+
+    def _trails(self, b: Batch) -> None:
+        """A large formation's trails: every state drawn in this batch, one row per mission time."""
+        if not b.robots:
+            return
+        rows = list(b.robots.values())
+        t = np.concatenate([r.t for r in rows])
+        order = np.argsort(t, kind="stable")
+        t = t[order]
+        tick = np.concatenate([r.tick for r in rows])[order]
+        xy = np.concatenate([r.xy for r in rows])[order]
+        desired = xy + np.concatenate([r.error for r in rows])[order]
+        times, first, counts = np.unique(t, return_index=True, return_counts=True)
+        idx = self._index(times, tick[first], b.lockstep)
+        for entity, points in (("plane/trails/actual", xy), ("plane/trails/desired", desired)):
+            cols = rr.Points2D.columns(positions=points).partition(counts)
+            self.rec.send_columns(entity, indexes=idx, columns=cols)
+        if "trails" not in self._styled:
+            self._styled.add("trails")
+            radius = 0.002 * b.extent
+            self.rec.log("plane/trails/actual", rr.Points2D.from_fields(radii=[radius]), static=True)
+            self.rec.log(
+                "plane/trails/desired",
+                rr.Points2D.from_fields(colors=[[200, 200, 200, 90]], radii=[0.7 * radius]),
+                static=True,
+            )
+
+    def _summary(self, s: SummaryRow, b: Batch) -> None:
+        """A large formation at this batch: every robot's heading, the rings, the summary series."""
+        rec = self.rec
+        self._at(s.t, s.tick, b.lockstep)
+        colours = _PALETTE[(s.ids - 1) % len(_PALETTE)]
+        heading = np.column_stack((np.cos(s.theta), np.sin(s.theta))) * (0.01 * b.extent)
+        rec.log("plane/robots", rr.Arrows2D(origins=s.xy, vectors=heading, colors=colours))
+        on = s.safety != SAFETY_OFF
+        if on.any() or "rings" in self._styled:  # an empty row clears the rings of the last batch
+            self._styled.add("rings")
+            bad = s.safety[on] == SAFETY_INFEASIBLE
+            radius = max(0.5 * (b.safety_distance or 0.0), 0.015 * b.extent)
+            rec.log(
+                "plane/safety",
+                rr.Ellipses2D(
+                    centers=s.xy[on],
+                    half_sizes=np.full((int(on.sum()), 2), radius),
+                    colors=np.where(bad[:, None], SAFETY_INFEASIBLE_RGB, SAFETY_ACTIVE_RGB).astype(np.uint8),
+                ),
+            )
+        values = (s.error_max, s.error_median, s.rate_min_hz, s.rate_median_hz, s.nbr_age_max_ms)
+        for (entity, _), value in zip(SUMMARY_SERIES, values, strict=True):
+            if value == value:  # not NaN (no loop period known yet)
+                rec.log(entity, rr.Scalars(value))
 
     def _safety(self, i: int, r: RobotRows, b: Batch, lockstep: bool) -> None:
         """plane/safety/<i>: a ring at each tick the filter acted, an empty row where it stopped acting."""

@@ -12,22 +12,43 @@ import asyncio
 import collections
 import logging
 import math
-import time
 from typing import Any
 
 from swarm.io.dashboard.model import FormationModel
 from swarm.runtime.bus import Bus, Handle, Inbox, Sample
 from swarm.runtime.clock import MissionClock
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Dropped, Event, Metrics, Reference, encode
+from swarm.runtime.messages import (
+    AgentState,
+    Clock,
+    Control,
+    Decoder,
+    Dropped,
+    Event,
+    Metrics,
+    Reference,
+    StateLog,
+    encode,
+)
 
 log = logging.getLogger("swarm.io.dashboard")
 
 WHO = "dashboard"
 STATE_CAPACITY = 1 << 16  # states a poll may find waiting (a lockstep run at full speed, a slow write)
-#: Realtime states drawn per second at most: past it each robot is drawn at most every
-#: robots / STATE_BUDGET_HZ seconds (a thousand robots at 20 Hz: every 0.2 s), said in the log.
+LOG_CAPACITY = 1 << 13  # state logs a poll may find waiting (a thousand robots send ~1000 a second)
+#: Realtime states drawn per second at most. Past it (robots x rate) the dashboard does not
+#: subscribe to every state: it takes each robot's state logs (StateLog, which the robots send the
+#: supervisor every 0.25 s, every 1 s at a thousand robots: swarm/runtime/robots.py) and draws
+#: every n-th state of each, n = ceil(robots x rate / STATE_BUDGET_HZ); its log says so.
 STATE_BUDGET_HZ = 5000.0
+
+
+def log_stride(robots: int, period_s: float, mode: str) -> int:
+    """Draw every n-th state: 1 (every state, from the state keys) in lockstep and up to
+    STATE_BUDGET_HZ states a second; past it the n that brings robots / period_s / n under it."""
+    if mode != "realtime" or period_s <= 0:
+        return 1
+    return max(1, math.ceil(robots / period_s / STATE_BUDGET_HZ - 1e-9))
 
 
 class BusSource:
@@ -51,14 +72,14 @@ class BusSource:
         self.run_started = False  # the supervisor's run-started event came
         self.run_id = ""  # the run of the reference, when the supervisor names it
         self.dropped: collections.Counter[str] = collections.Counter()
-        self._dec: dict[Any, Decoder] = {k: Decoder(k) for k in (AgentState, Reference, Metrics, Event, Control, Clock)}
+        kinds = (AgentState, StateLog, Reference, Metrics, Event, Control, Clock)
+        self._dec: dict[Any, Decoder] = {k: Decoder(k) for k in kinds}
         self._alive: collections.deque[Sample] = collections.deque()
         self._supervisor_seen = False  # set from the watcher: announce again
         self._inboxes: dict[str, Inbox] = {}
         self._handles: list[Handle] = []
-        self._taken_at: dict[str, float] = {}  # state key -> when its last state was drawn
+        self.stride = 1  # draw every state (1), or every n-th of each robot's state logs (log_stride)
         self.decimated = 0  # states not drawn (the budget above)
-        self.now = time.monotonic
 
     # ---- lifetime ----
 
@@ -125,9 +146,16 @@ class BusSource:
         for s in self._inboxes["reference"].drain():
             self.on_reference(s.payload)
             n += 1
-        drained = self._inboxes["state"].drain()
-        for s in self._decimate(drained):
-            self._state(s)
+        if self.stride == 1:
+            drained = self._inboxes["state"].drain()
+            for s in drained:
+                self._state(s)
+        else:
+            drained = self._inboxes["log"].drain()
+            for s in drained:
+                self._log(s)
+            if not self.model.large:  # (a large formation is coordinated at each take)
+                self.model.coordinate()
         n += len(drained)
         for kind, handle in (
             ("metrics", self._metrics),
@@ -140,29 +168,31 @@ class BusSource:
             n += len(samples)
         return n
 
-    def _decimate(self, samples: list[Sample]) -> list[Sample]:
-        """Realtime, past STATE_BUDGET_HZ: each robot's newest state at most every robots / budget s."""
-        if not samples or self.model.mode == "lockstep":
-            return samples
-        now = self.now()
-        for s in samples:
-            self._taken_at.setdefault(s.key, -math.inf)
-        every = len(self._taken_at) / STATE_BUDGET_HZ
-        if every <= self.model.period_s:
-            return samples
-        newest: dict[str, Sample] = {s.key: s for s in samples}
-        keep = [s for key, s in newest.items() if now - self._taken_at[key] >= every]
-        for s in keep:
-            self._taken_at[s.key] = now
-        if not self.decimated and len(keep) < len(samples):
+    def _choose_intake(self) -> None:
+        """After a reference: every state from the state keys, or (past STATE_BUDGET_HZ) every
+        n-th state of each robot's logs. The subscription changes with it: a thousand robots'
+        states at 20 Hz kept this process, and the hosts sending them, short of CPU."""
+        m = self.model
+        assert m.scenario is not None
+        stride = log_stride(m.scenario.size, m.period_s, m.mode)
+        if stride == self.stride or not self._inboxes:
+            self.stride = stride
+            return
+        k, bus, was = self.keys, self.bus, self.stride
+        self.stride = stride
+        if was == 1:
+            self._inboxes.pop("state").close()
+            self._inboxes["log"] = bus.inbox(k.all_logs, LOG_CAPACITY)
+        elif stride == 1:
+            self._inboxes.pop("log").close()
+            self._inboxes["state"] = bus.inbox(k.all_states, self.state_capacity)
+        if stride > 1:
             text = (
-                f"dashboard: {len(self._taken_at)} robots: each drawn at most every {every:.2g} s "
-                f"(decimating to {STATE_BUDGET_HZ:g} states/s)"
+                f"dashboard: {m.scenario.size} robots at {1 / m.period_s:g} Hz: drawn from their state logs, "
+                f"1 state in {stride} (decimating to {STATE_BUDGET_HZ:g} states/s at most)"
             )
             log.warning("%s", text)
             self.model.note(text, "WARN")
-        self.decimated += len(samples) - len(keep)
-        return keep
 
     def _decode(self, cls: type, payload: bytes) -> Any:
         try:
@@ -182,6 +212,7 @@ class BusSource:
             log.warning("dashboard: reference revision %s not usable: %s", msg.revision, exc)
             return
         self.run_id = getattr(msg, "run", "") or self.run_id  # (Reference.run: messages of newer supervisors)
+        self._choose_intake()
 
     def _state(self, s: Sample) -> None:
         msg = self._decode(AgentState, s.payload)
@@ -190,7 +221,29 @@ class BusSource:
         if self.keys.agent_of(s.key) != msg.agent:
             self.dropped["wrong_sender"] += 1
             return
-        self.model.on_state(msg)
+        self.model.on_state(msg, coordinate=not self.model.large)
+
+    def _log(self, s: Sample) -> None:
+        """Every stride-th state of one robot's log, the newest always, none it has drawn already."""
+        msg = self._decode(StateLog, s.payload)
+        if msg is None:
+            return
+        if self.keys.agent_of(s.key) != msg.agent:
+            self.dropped["wrong_sender"] += 1
+            return
+        last = self.model.latest.get(msg.agent)
+        picked = msg.states[len(msg.states) - 1 :: -self.stride][::-1]
+        self.decimated += len(msg.states) - len(picked)
+        for payload in picked:
+            state = self._decode(AgentState, payload)
+            if state is None:
+                continue
+            if state.agent != msg.agent:
+                self.dropped["wrong_sender"] += 1
+                continue
+            if last is not None and state.tick <= last.tick:
+                continue  # drawn from the state keys before the switch, or an old log again
+            self.model.on_state(state, coordinate=False)
 
     def _metrics(self, s: Sample) -> None:
         msg = self._decode(Metrics, s.payload)

@@ -27,11 +27,12 @@ from swarm.io.dashboard import (
     sigma_max,
 )
 from swarm.io.dashboard.blueprint import SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RGB
-from swarm.io.dashboard.model import SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
+from swarm.io.dashboard.model import PER_ROBOT_MAX, SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
 from swarm.runtime.bus import MemoryNetwork
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Control, Decoder, Event, Metrics, Reference, encode
+from swarm.runtime.messages import AgentState, Control, Decoder, Event, Metrics, Reference, StateLog, encode
 from swarm.scenario import load_scenario
+from swarm.scenario.demo import lattice_demo
 
 SCENARIO = load_scenario("thesis-4.3.1")  # 3 robots, dt 2 ms, 50 s
 KEYS = Keys("f")
@@ -282,6 +283,16 @@ def read_back(path: Path) -> tuple[collections.Counter[str], list[str], set[str]
     return rows, texts, static
 
 
+def written(batch: Batch, path: Path) -> tuple[collections.Counter[str], list[str], set[str]]:
+    """One batch through a RerunSink into the file at path, read back."""
+    rec = rr.RecordingStream("swarm-test", recording_id=str(uuid.uuid4()))
+    rec.set_sinks(rr.FileSink(str(path)))
+    sink = RerunSink(rec)
+    sink.write(batch)
+    sink.close()
+    return read_back(path)
+
+
 def test_sink_writes_the_batches_to_a_valid_file(tmp_path: Path) -> None:
     m = model_with(1, 2)
     for k in range(7):
@@ -332,31 +343,119 @@ def test_sink_indexes_ticks_in_lockstep_only(tmp_path: Path) -> None:
     assert by_entity["plane/robots/1"] == [["mission_time"], ["mission_time", "tick"]]
 
 
-def test_past_its_budget_the_source_draws_each_robot_less_often_and_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Realtime, robots x rate above STATE_BUDGET_HZ: each robot's newest state at most every
-    robots / budget seconds; the skipped ones are counted and the recording's log says so."""
+def test_the_budget_gives_every_state_in_lockstep_and_small_formations_and_a_stride_past_it() -> None:
+    from swarm.io.dashboard.source import STATE_BUDGET_HZ, log_stride
+
+    assert log_stride(1000, 0.05, "lockstep") == 1
+    assert log_stride(12, 0.02, "realtime") == 1
+    assert log_stride(int(STATE_BUDGET_HZ * 0.05), 0.05, "realtime") == 1  # exactly at the budget
+    assert log_stride(1000, 0.05, "realtime") == math.ceil(20000 / STATE_BUDGET_HZ)
+    assert log_stride(1001, 0.05, "realtime") == math.ceil(20020 / STATE_BUDGET_HZ)
+
+
+def test_past_its_budget_the_source_draws_every_nth_state_of_the_logs_and_says_so(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Realtime, robots x rate above STATE_BUDGET_HZ: no subscription to the states any more; each
+    robot's state logs give every n-th state, the newest always, none twice; the skipped ones are
+    counted and the recording's log says so. A lockstep reference brings the states back."""
     import swarm.io.dashboard.source as source
 
-    monkeypatch.setattr(source, "STATE_BUDGET_HZ", 10.0)  # 3 robots: each at most every 0.3 s
+    monkeypatch.setattr(source, "STATE_BUDGET_HZ", 500.0)  # 3 robots at 500 Hz: every 3rd state
     net = MemoryNetwork()
     other = net.session()
     model = FormationModel()
     src = BusSource(net.session(), "f", model)
-    clock = [0.0]
-    src.now = lambda: clock[0]
     src.open()
+    for a in (1, 2, 3):
+        model.on_alive(a, True)
+
+    def log_of(a: int, ticks: range, sender: int | None = None) -> None:
+        msg = StateLog(agent=a if sender is None else sender, states=[encode(state(a, k)) for k in ticks])
+        other.put(KEYS.log(a), encode(msg))
+
     other.put(KEYS.reference, encode(reference("realtime")))
     src.poll()
-    drawn = []
-    for k in range(30):  # 50 Hz for 0.6 s, polled every tick
-        for a in (1, 2, 3):
-            other.put(KEYS.state(a), encode(state(a, k)))
-        src.poll()
-        drawn.append(model.latest[1].tick)
-        clock[0] += 0.02
-    assert sorted(set(drawn)) == [0, 15]  # robot 1 drawn at t = 0 and 0.3 s only
-    assert src.decimated == 3 * 30 - 3 * 2
-    assert any("decimating" in row.text for row in model.take().texts)
+    assert src.stride == 3
+    other.put(KEYS.state(1), encode(state(1, 50)))  # no longer heard
+    for a in (1, 2, 3):
+        log_of(a, range(10))
+    log_of(2, range(10, 20), sender=3)  # robot 3's log on robot 2's key: dropped
+    src.poll()
+    b = model.take()
+    assert {i: list(rows.tick) for i, rows in b.robots.items()} == {a: [0, 3, 6, 9] for a in (1, 2, 3)}
+    assert b.coordination is not None and list(b.coordination.tick) == [9]  # once per poll, not per state
+    assert src.decimated == 3 * 6 and src.dropped["wrong_sender"] == 1
+    assert any("state logs, 1 state in 3" in row.text for row in b.texts)
+
+    log_of(1, range(7, 13))  # overlaps what was drawn: 12 and 9 picked, 9 drawn already
+    src.poll()
+    assert list(model.take().robots[1].tick) == [12]
+
+    other.put(KEYS.reference, encode(reference("lockstep", revision=2)))
+    src.poll()
+    assert src.stride == 1
+    other.put(KEYS.state(1), encode(state(1, 13)))
+    log_of(1, range(13, 20))  # no longer heard
+    src.poll()
+    assert list(model.take().robots[1].tick) == [13]
+
+
+# ---- a large formation: summarised ----
+
+LARGE = lattice_demo(n=60, duration_s=5.0)  # past PER_ROBOT_MAX
+
+
+def large_model(mode: str = "realtime") -> FormationModel:
+    m = FormationModel()
+    m.on_reference(Reference(revision=1, scenario_json=LARGE.model_dump_json(), mode=mode, period_s=0.05))
+    for a in range(1, LARGE.size + 1):
+        m.on_alive(a, True)
+    return m
+
+
+def test_sigma_max_over_the_hull_is_the_brute_force_figure_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    for trial in range(200):
+        n = int(rng.integers(2, 300))
+        e = rng.normal(size=(n, 2)) * rng.uniform(1e-6, 10.0)
+        if trial % 3 == 0:
+            e = np.round(e, 1)  # repeated and collinear points
+        if trial % 7 == 0:
+            e[:, 1] = 0.5  # all on one line
+        brute = float(np.linalg.norm(e[:, None, :] - e[None, :, :], axis=-1).max())
+        assert sigma_max(e) == brute, trial
+
+
+def test_a_large_formation_is_summarised_and_coordinated_once_per_take() -> None:
+    assert LARGE.size > PER_ROBOT_MAX
+    m = large_model()
+    for k in range(3):
+        for a in range(1, LARGE.size + 1):
+            m.on_state(state(a, k, e=(0.01 * a, 0.0)), coordinate=False)
+    assert m.tick == -1  # nothing coordinated yet
+    b = m.take()
+    assert b.large and b.summary is not None and m.tick == 2
+    assert b.coordination is not None and list(b.coordination.tick) == [2]
+    s = b.summary
+    assert list(s.ids) == list(range(1, LARGE.size + 1)) and s.tick == 2
+    assert s.error_max == pytest.approx(0.01 * LARGE.size)
+    assert s.error_median == pytest.approx(float(np.median(0.01 * np.arange(1, LARGE.size + 1))))
+    assert s.rate_min_hz == pytest.approx(50.0) and s.nbr_age_max_ms == pytest.approx(4.0)
+    assert m.take().summary is None  # nothing new: no summary row
+
+
+def test_the_sink_draws_a_large_formation_in_a_few_entities(tmp_path: Path) -> None:
+    m = large_model()
+    for k in range(4):
+        for a in range(1, LARGE.size + 1):
+            m.on_state(state(a, k), coordinate=False)
+    rows, _, static = written(m.take(), tmp_path / "large.rrd")
+    assert rows["/plane/trails/actual"] == 4 and rows["/plane/trails/desired"] == 4  # one row per tick
+    assert rows["/plane/robots"] == 1 and rows["/errors/norm/max"] == 1 and rows["/loop/rate_hz/min"] == 1
+    assert not any(e.startswith(("/plane/robots/", "/errors/e_x", "/loop/rate_hz/1")) for e in rows)
+    assert "/errors/norm/median" in static and not any(e.startswith("/errors/e_x/") for e in static)
+    assert "errors" in series_origins(blueprint(LARGE.size))
 
 
 # ---- proximity and the safety filter ----
@@ -546,12 +645,6 @@ def test_sink_rings_read_back_from_a_file(tmp_path: Path) -> None:
     for k, a in enumerate([0, 1, 1, 0]):
         m.on_state(safe_state(1, k, active=bool(a)))
     m.on_metrics(proximity(2, 0.2, (1, 2), (1,)))
-    path = tmp_path / "s.rrd"
-    rec = rr.RecordingStream("swarm-test", recording_id=str(uuid.uuid4()))
-    rec.set_sinks(rr.FileSink(str(path)))
-    sink = RerunSink(rec)
-    sink.write(m.take())
-    sink.close()
-    rows, _, static = read_back(path)
+    rows, _, static = written(m.take(), tmp_path / "s.rrd")
     assert rows["/plane/safety/1"] == 3 and rows["/proximity/min_distance"] == 1 and rows["/safety/active"] == 1
     assert {"/proximity/min_distance", "/proximity/safety_distance", "/safety/active"} <= static
