@@ -239,7 +239,10 @@ class SupervisorBus:
             self.last_state_t[agent] = now
             self.revision_of[agent] = s.ref_revision
             if self.roster.heard(agent):
-                self._event("agent-resumed", [agent], t=min(s.t, now))
+                # Lockstep: back at the tick it reports. Realtime: when heard again, as the absence
+                # began when it was last heard (a backlog delivered late, by a host short of CPU,
+                # holds states older than that: their own times would end it before it began).
+                self._event("agent-resumed", [agent], t=s.t if self.mode == "lockstep" else now)
         if (drops := self.recorder.receive(s)) is not None:
             self._event("messages-dropped", [agent], counts=drops)
         if self.stream is not None:

@@ -339,6 +339,39 @@ def test_realtime_silent_agent_is_lost_until_heard(tmp_path: Path) -> None:
     assert lost["agent"] == 3 and lost["back_t"] is not None and lost["gap_s"] > 1.0
 
 
+def test_a_backlog_delivered_late_ends_an_absence_when_it_arrives_not_before_it_began(tmp_path: Path) -> None:
+    """Agent 3's states stop arriving (its host short of CPU), it is dropped; then the states it
+    made meanwhile arrive, older than the last one heard: it is back when they arrive."""
+
+    async def main() -> tuple[Setup, dict[str, Any]]:
+        clock = fast_clock()
+        s = Setup(
+            tmp_path, small(duration_s=3.0), "realtime", period_s=0.02, monotonic=clock, adopt_window_s=0, flush_s=0.005
+        )
+        task = await s.start()
+        s.join_all()
+        await until(lambda: s.sup.clock.ready)
+        stop = asyncio.Event()
+        talk = asyncio.ensure_future(publish([s.agents[1], s.agents[2]], s.sup.mission_time, stop))
+        three = asyncio.ensure_future(publish([s.agents[3]], s.sup.mission_time, stop))
+        await until(lambda: s.sup.mission_time() > 0.5)
+        three.cancel()
+        quiet_k = int(s.sup.mission_time() / 0.02) + 1
+        await until(lambda: "agent-dropped" in s.watch.kinds())
+        for k in range(quiet_k, quiet_k + 5):  # the backlog: made while it was silent, heard only now
+            s.agents[3].state(k, (1, 2), t=k * 0.02, ref_revision=1)
+        three = asyncio.ensure_future(publish([s.agents[3]], s.sup.mission_time, stop))
+        summary = await task
+        stop.set()
+        await asyncio.gather(talk, three)
+        return s, summary
+
+    s, summary = run(main)
+    [lost] = summary["runtime"]["lost"]
+    assert lost["agent"] == 3 and lost["back_t"] is not None
+    assert lost["back_t"] >= lost["left_t"] + s.sup.silence_s, lost  # not the backlog's own (older) times
+
+
 def earlier_segment(out: Path, scenario: Scenario, ticks: range) -> None:
     """What a supervisor that died left: segment 1 of the run, no "stopped"."""
     w = StreamWriter(out / "stream", 1)
