@@ -420,7 +420,7 @@ def render(results: Path) -> str:
         body = (
             f"`{d['command']}` at {d['rate_hz']} Hz for {d['duration_s']:g} s, launched twice in one invocation: "
             "without the dashboard, then with it (the robots' misses without it are the yardstick). Past "
-            "5000 states/s the dashboard draws 1 state in n from the robots' state logs (sent every 1 s at "
+            "2000 states/s the dashboard draws 1 state in n from the robots' state logs (sent every 1 s at "
             "a thousand robots: the lag) and, past 50 robots, summarises the formation in a few entities.\n\n"
             + table(d["points"], cols)
         )

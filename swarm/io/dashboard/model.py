@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarm.core.geometry import FloatArray
-from swarm.core.graph import edge_list, mutual
 from swarm.core.reference import centre_state
 from swarm.runtime.messages import AgentState, Event, Metrics, Reference
 from swarm.scenario import Scenario
@@ -29,6 +28,7 @@ from swarm.scenario import Scenario
 PER_ROBOT_MAX = 50
 HULL_ABOVE = 32  # sigma_max: past this many robots, over the corners of their errors' hull only
 GRAPH_EVERY_S = 0.1  # the graph is re-logged when it changes, and at least this often (mission time)
+EDGE_EVENTS = ("edge-added", "edge-removed")
 WARN_EVENTS = ("perturbation", "agent-left", "messages-dropped")
 #: A robot's safety filter at a tick (RobotRows.safety): left its input alone, changed it, or
 #: changed it without meeting every barrier (AgentState.safety_active, .safety_feasible).
@@ -130,10 +130,26 @@ class Batch:
     metrics: MetricRows | None = None
     texts: list[TextRow] = field(default_factory=list)
     summary: SummaryRow | None = None
+    everyone: RobotRows | None = None  # a large formation: every robot's rows together, not in robots
 
     @property
     def empty(self) -> bool:
-        return not (self.layout or self.robots or self.coordination or self.graphs or self.metrics or self.texts)
+        return not (
+            self.layout
+            or self.robots
+            or self.everyone
+            or self.coordination
+            or self.graphs
+            or self.metrics
+            or self.texts
+        )
+
+
+def robot_rows(a: FloatArray) -> RobotRows:
+    """RobotRows of the model's rows (t, tick, x, y, theta, e_x, e_y, rate, nbr age, safety)."""
+    return RobotRows(
+        a[:, 0], a[:, 1].astype(np.int64), a[:, 2:4], a[:, 4], a[:, 5:7], a[:, 7], a[:, 8], a[:, 9].astype(np.int8)
+    )
 
 
 def summary_row(states: Mapping[int, AgentState]) -> SummaryRow:
@@ -161,16 +177,10 @@ def summary_row(states: Mapping[int, AgentState]) -> SummaryRow:
 
 
 def mutual_edges(states: Mapping[int, AgentState]) -> Edges:
-    """The edges (i < j) between these robots that both ends list among their neighbours."""
-    ids = sorted(states)
-    index = {a: k for k, a in enumerate(ids)}
-    listed = np.zeros((len(ids), len(ids)), dtype=bool)
-    for a in ids:
-        for j in states[a].neighbours:
-            k = index.get(j)
-            if k is not None and j != a:
-                listed[index[a], k] = True
-    return tuple((ids[i], ids[j]) for i, j in edge_list(mutual(listed)))
+    """The edges (i < j) between these robots that both ends list among their neighbours (the
+    mutual ones, swarm.core.graph.mutual), in order; from the lists, not an N x N matrix."""
+    listed = {(a, j) for a, s in states.items() for j in s.neighbours if j != a and j in states}
+    return tuple(sorted((a, j) for a, j in listed if a < j and (j, a) in listed))
 
 
 def sigma_max(errors: FloatArray) -> float:
@@ -258,6 +268,7 @@ class FormationModel:
         self._graphs: list[GraphFrame] = []
         self._metrics: list[tuple[float, ...]] = []
         self._texts: list[TextRow] = []
+        self._edge_events = 0  # a large formation's edge events since the last take
 
     @property
     def large(self) -> bool:
@@ -314,6 +325,13 @@ class FormationModel:
         self._metrics.append(row)
 
     def on_event(self, ev: Event) -> None:
+        """An event as a line of the event log; in a large formation the graph's edge events (about
+        a thousand a second with a thousand robots: each line costs Rerun ~60 µs) are counted, and
+        each take logs one line of how many there were."""
+        if self.large and ev.kind in EDGE_EVENTS:
+            self._edge_events += 1
+            self._t_last = max(self._t_last, ev.t)
+            return
         self._texts.append(event_text(ev))
 
     def note(self, text: str, level: str = "INFO") -> None:
@@ -369,12 +387,14 @@ class FormationModel:
         live = {a: self.latest[a] for a in self.alive if a in self.latest}
         if self.large and self._robots and live:
             b.summary = summary_row(live)
-        for i, rows in self._robots.items():
-            if rows:
-                a = np.array(rows, dtype=float)
-                tick = a[:, 1].astype(np.int64)
-                safety = a[:, 9].astype(np.int8)
-                b.robots[i] = RobotRows(a[:, 0], tick, a[:, 2:4], a[:, 4], a[:, 5:7], a[:, 7], a[:, 8], safety)
+        if self.large:  # one array of every robot's rows (the sink draws them as one trail)
+            every = [row for rows in self._robots.values() for row in rows]
+            if every:
+                b.everyone = robot_rows(np.array(every, dtype=float))
+        else:
+            for i, rows in self._robots.items():
+                if rows:
+                    b.robots[i] = robot_rows(np.array(rows, dtype=float))
         self._robots = {}
         if self._coord:
             c = np.array(self._coord, dtype=float)
@@ -387,5 +407,8 @@ class FormationModel:
             )
             self._metrics = []
         b.graphs, self._graphs = self._graphs, []
+        if self._edge_events:
+            self._texts.append(TextRow(self._t_last, f"{self._edge_events} edges added or removed", "INFO"))
+            self._edge_events = 0
         b.texts, self._texts = self._texts, []
         return b

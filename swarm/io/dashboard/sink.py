@@ -107,7 +107,7 @@ class RerunSink:
             self._coordination(b.coordination, b.extent, b.lockstep)
         for g in b.graphs:
             self._at(g.t, g.tick, b.lockstep)
-            strips = list(g.segments)  # one (2, 2) strip per edge; none: the graph is empty now
+            strips = g.segments if len(g.segments) else []  # (E, 2, 2): one strip per edge, one array
             self.rec.log("plane/graph", rr.LineStrips2D(strips, colors=[[200, 200, 200]], radii=[0.0015 * b.extent]))
         if b.metrics is not None:
             self._metrics(b.metrics, b.lockstep)
@@ -179,15 +179,12 @@ class RerunSink:
 
     def _trails(self, b: Batch) -> None:
         """A large formation's trails: every state drawn in this batch, one row per mission time."""
-        if not b.robots:
+        r = b.everyone
+        if r is None:
             return
-        rows = list(b.robots.values())
-        t = np.concatenate([r.t for r in rows])
-        order = np.argsort(t, kind="stable")
-        t = t[order]
-        tick = np.concatenate([r.tick for r in rows])[order]
-        xy = np.concatenate([r.xy for r in rows])[order]
-        desired = xy + np.concatenate([r.error for r in rows])[order]
+        order = np.argsort(r.t, kind="stable")
+        t, tick, xy = r.t[order], r.tick[order], r.xy[order]
+        desired = xy + r.error[order]
         times, first, counts = np.unique(t, return_index=True, return_counts=True)
         idx = self._index(times, tick[first], b.lockstep)
         for entity, points in (("plane/trails/actual", xy), ("plane/trails/desired", desired)):

@@ -40,7 +40,7 @@ LOG_CAPACITY = 1 << 13  # state logs a poll may find waiting (a thousand robots 
 #: subscribe to every state: it takes each robot's state logs (StateLog, which the robots send the
 #: supervisor every 0.25 s, every 1 s at a thousand robots: swarm/runtime/robots.py) and draws
 #: every n-th state of each, n = ceil(robots x rate / STATE_BUDGET_HZ); its log says so.
-STATE_BUDGET_HZ = 5000.0
+STATE_BUDGET_HZ = 2000.0
 
 
 def log_stride(robots: int, period_s: float, mode: str) -> int:

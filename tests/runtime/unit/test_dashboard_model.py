@@ -443,6 +443,11 @@ def test_a_large_formation_is_summarised_and_coordinated_once_per_take() -> None
     assert s.error_median == pytest.approx(float(np.median(0.01 * np.arange(1, LARGE.size + 1))))
     assert s.rate_min_hz == pytest.approx(50.0) and s.nbr_age_max_ms == pytest.approx(4.0)
     assert m.take().summary is None  # nothing new: no summary row
+    for j in (2, 3, 4):
+        m.on_event(Event(t=0.1, kind="edge-added", agents=[1, j]))
+    m.on_event(Event(t=0.1, kind="perturbation", agents=[5]))
+    texts = [row.text for row in m.take().texts]
+    assert texts == ["perturbation [5]", "3 edges added or removed"]  # edge events counted, not listed
 
 
 def test_the_sink_draws_a_large_formation_in_a_few_entities(tmp_path: Path) -> None:
