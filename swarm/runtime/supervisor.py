@@ -345,7 +345,8 @@ class Supervisor(SupervisorDisk):
             if t - last > self.silence_s:
                 self.roster.drop_silent([a])
                 log.warning("supervisor: no state from agent %d for %.3g s: lost until it is heard again", a, t - last)
-                self._event("agent-dropped", [a], t=last, reason="silent", silence_s=self.silence_s)
+                left = max(self.last_state_made.get(a, start_t), start_t)  # (silence counts arrivals)
+                self._event("agent-dropped", [a], t=left, reason="silent", silence_s=self.silence_s)
 
     # ---- main ----
 

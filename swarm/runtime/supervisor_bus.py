@@ -107,6 +107,10 @@ class SupervisorBus:
         self.issued_k = -1  # lockstep: the last tick granted
         self.done_k = -1  # lockstep: the last tick every waited-for agent has reported
         self.last_state_t: dict[int, float] = {}  # mission time each agent's last state was accepted
+        # ... and that state's own time: an absence is a stretch of mission time with no state from
+        # it, so a backlog delivered late (a router stalled on a dead link, a host short of CPU) that
+        # fills the stretch was no absence, however late it came
+        self.last_state_made: dict[int, float] = {}
         self.revision_of: dict[int, int] = {}  # the reference revision of each agent's last accepted state
         self.stream: StreamWriter | None = None
         self._counters_written: tuple[dict[str, int], dict[str, int]] | None = None
@@ -237,12 +241,10 @@ class SupervisorBus:
             self.roster.report(agent, tick)  # tick < 0: hello, ready for tick 0
         if tick >= 0 and self.clock.ready:
             self.last_state_t[agent] = now
+            self.last_state_made[agent] = s.t
             self.revision_of[agent] = s.ref_revision
             if self.roster.heard(agent):
-                # Lockstep: back at the tick it reports. Realtime: when heard again, as the absence
-                # began when it was last heard (a backlog delivered late, by a host short of CPU,
-                # holds states older than that: their own times would end it before it began).
-                self._event("agent-resumed", [agent], t=s.t if self.mode == "lockstep" else now)
+                self._event("agent-resumed", [agent], t=min(s.t, now))
         if (drops := self.recorder.receive(s)) is not None:
             self._event("messages-dropped", [agent], counts=drops)
         if self.stream is not None:
@@ -256,7 +258,7 @@ class SupervisorBus:
             if self.roster.join(agent):
                 self._new_epoch(agent)
                 if self.clock.ready:  # rejoined during the run: silent only counting from now
-                    self.last_state_t[agent] = self.mission_time()
+                    self.last_state_t[agent] = self.last_state_made[agent] = self.mission_time()
                 self._event("agent-joined", [agent])
         elif self.roster.leave(agent):
             self._new_epoch(agent)

@@ -339,28 +339,38 @@ def test_realtime_silent_agent_is_lost_until_heard(tmp_path: Path) -> None:
     assert lost["agent"] == 3 and lost["back_t"] is not None and lost["gap_s"] > 1.0
 
 
-def test_a_backlog_delivered_late_ends_an_absence_when_it_arrives_not_before_it_began(tmp_path: Path) -> None:
-    """Agent 3's states stop arriving (its host short of CPU), it is dropped; then the states it
-    made meanwhile arrive, older than the last one heard: it is back when they arrive."""
+def test_a_backlog_delivered_late_is_no_absence(tmp_path: Path) -> None:
+    """Agent 3's states come 1 s late (a router stalled on a dead link, a host short of CPU), then
+    stop coming and it is dropped as silent; then the rest of them arrive. The absence is measured
+    in the states' own times: one tick, never ending before it began, the backlog recorded. (It was
+    dropped at the last arrival and back at the backlog's first state, a second earlier.)"""
+    lag_s = 1.0
+
+    async def late(agent: FakeAgent, mission: Any, first: list[int], stop: asyncio.Event) -> None:
+        k = first[0]
+        while not stop.is_set():
+            while k * 0.02 <= mission() - lag_s:
+                agent.state(k, (1, 2), t=k * 0.02, ref_revision=1)
+                k += 1
+            first[0] = k
+            await asyncio.sleep(0.001)
 
     async def main() -> tuple[Setup, dict[str, Any]]:
         clock = fast_clock()
         s = Setup(
-            tmp_path, small(duration_s=3.0), "realtime", period_s=0.02, monotonic=clock, adopt_window_s=0, flush_s=0.005
+            tmp_path, small(duration_s=4.0), "realtime", period_s=0.02, monotonic=clock, adopt_window_s=0, flush_s=0.005
         )
         task = await s.start()
         s.join_all()
         await until(lambda: s.sup.clock.ready)
         stop = asyncio.Event()
         talk = asyncio.ensure_future(publish([s.agents[1], s.agents[2]], s.sup.mission_time, stop))
-        three = asyncio.ensure_future(publish([s.agents[3]], s.sup.mission_time, stop))
-        await until(lambda: s.sup.mission_time() > 0.5)
-        three.cancel()
-        quiet_k = int(s.sup.mission_time() / 0.02) + 1
+        next_k = [0]
+        three = asyncio.ensure_future(late(s.agents[3], s.sup.mission_time, next_k, stop))
+        await until(lambda: s.sup.mission_time() > 1.5)
+        three.cancel()  # nothing more arrives for a while
         await until(lambda: "agent-dropped" in s.watch.kinds())
-        for k in range(quiet_k, quiet_k + 5):  # the backlog: made while it was silent, heard only now
-            s.agents[3].state(k, (1, 2), t=k * 0.02, ref_revision=1)
-        three = asyncio.ensure_future(publish([s.agents[3]], s.sup.mission_time, stop))
+        three = asyncio.ensure_future(late(s.agents[3], s.sup.mission_time, next_k, stop))  # the backlog, then on
         summary = await task
         stop.set()
         await asyncio.gather(talk, three)
@@ -369,7 +379,8 @@ def test_a_backlog_delivered_late_ends_an_absence_when_it_arrives_not_before_it_
     s, summary = run(main)
     [lost] = summary["runtime"]["lost"]
     assert lost["agent"] == 3 and lost["back_t"] is not None
-    assert lost["back_t"] >= lost["left_t"] + s.sup.silence_s, lost  # not the backlog's own (older) times
+    assert 0.0 < lost["back_t"] - lost["left_t"] <= 2 * 0.02 + 1e-9, lost  # the stretch with no state
+    assert s.sup.recorder.last_tick[2] > 0  # its states were recorded
 
 
 def earlier_segment(out: Path, scenario: Scenario, ticks: range) -> None:
