@@ -107,7 +107,7 @@ class RerunSink:
             self._coordination(b.coordination, b.extent, b.lockstep)
         for g in b.graphs:
             self._at(g.t, g.tick, b.lockstep)
-            strips = g.segments if len(g.segments) else []  # (E, 2, 2): one strip per edge, one array
+            strips = g.segments.astype(np.float32)  # (E, 2, 2), one strip per edge: Rerun's numpy path
             self.rec.log("plane/graph", rr.LineStrips2D(strips, colors=[[200, 200, 200]], radii=[0.0015 * b.extent]))
         if b.metrics is not None:
             self._metrics(b.metrics, b.lockstep)
