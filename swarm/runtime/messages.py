@@ -108,6 +108,11 @@ class StateLog(msgspec.Struct, kw_only=True):
     states: list[bytes]
 
 
+#: Most states one StateLog may carry (robots log every LOG_TICKS ticks or sooner in lockstep, every
+#: 0.25-1 s in realtime: swarm/runtime/robots.py); a longer one is dropped as "oversized".
+MAX_LOG_STATES = 4096
+
+
 class Clock(msgspec.Struct, kw_only=True):
     """Realtime: the supervisor's mission time when it sent this."""
 

@@ -28,7 +28,17 @@ from swarm.runtime.clock import MissionClock
 from swarm.runtime.handoff import Handoff
 from swarm.runtime.intake import MAX_SEQ_STEP, WINDOW_S, OwnMessages, Refusals, StateIntake
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Decoder, Dropped, Event, Perturb, PerturbAck, Reference, StateLog
+from swarm.runtime.messages import (
+    MAX_LOG_STATES,
+    AgentState,
+    Decoder,
+    Dropped,
+    Event,
+    Perturb,
+    PerturbAck,
+    Reference,
+    StateLog,
+)
 from swarm.runtime.messages import encode as _encode
 from swarm.runtime.mission import Mission, Roster, RunningFormation, retuned
 from swarm.runtime.recorder import Recorder
@@ -46,8 +56,6 @@ _PERTURB, _ACK, _LOG = Decoder(Perturb), Decoder(PerturbAck), Decoder(StateLog)
 #: how many one turn of the event loop takes in.
 LOG_BACKLOG = 16384
 DRAIN_BUDGET = 64
-#: Lockstep: most states one StateLog may carry (an agent logs every LOG_TICKS ticks or sooner).
-MAX_LOG_STATES = 4096
 
 
 class SupervisorError(RuntimeError):

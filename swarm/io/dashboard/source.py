@@ -19,6 +19,7 @@ from swarm.runtime.bus import Bus, Handle, Inbox, Sample
 from swarm.runtime.clock import MissionClock
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import (
+    MAX_LOG_STATES,
     AgentState,
     Clock,
     Control,
@@ -230,6 +231,9 @@ class BusSource:
             return
         if self.keys.agent_of(s.key) != msg.agent:
             self.dropped["wrong_sender"] += 1
+            return
+        if len(msg.states) > MAX_LOG_STATES:
+            self.dropped["oversized"] += 1
             return
         last = self.model.latest.get(msg.agent)
         picked = msg.states[len(msg.states) - 1 :: -self.stride][::-1]

@@ -30,7 +30,17 @@ from swarm.io.dashboard.blueprint import SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RG
 from swarm.io.dashboard.model import PER_ROBOT_MAX, SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
 from swarm.runtime.bus import MemoryNetwork
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Control, Decoder, Event, Metrics, Reference, StateLog, encode
+from swarm.runtime.messages import (
+    MAX_LOG_STATES,
+    AgentState,
+    Control,
+    Decoder,
+    Event,
+    Metrics,
+    Reference,
+    StateLog,
+    encode,
+)
 from swarm.scenario import load_scenario
 from swarm.scenario.demo import lattice_demo
 
@@ -381,11 +391,12 @@ def test_past_its_budget_the_source_draws_every_nth_state_of_the_logs_and_says_s
     for a in (1, 2, 3):
         log_of(a, range(10))
     log_of(2, range(10, 20), sender=3)  # robot 3's log on robot 2's key: dropped
+    other.put(KEYS.log(3), encode(StateLog(agent=3, states=[b""] * (MAX_LOG_STATES + 1))))  # dropped unread
     src.poll()
     b = model.take()
     assert {i: list(rows.tick) for i, rows in b.robots.items()} == {a: [0, 3, 6, 9] for a in (1, 2, 3)}
     assert b.coordination is not None and list(b.coordination.tick) == [9]  # once per poll, not per state
-    assert src.decimated == 3 * 6 and src.dropped["wrong_sender"] == 1
+    assert src.decimated == 3 * 6 and src.dropped["wrong_sender"] == 1 and src.dropped["oversized"] == 1
     assert any("state logs, 1 state in 3" in row.text for row in b.texts)
 
     log_of(1, range(7, 13))  # overlaps what was drawn: 12 and 9 picked, 9 drawn already
