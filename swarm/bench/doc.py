@@ -92,9 +92,9 @@ TARGET_LIMITS: dict[str, str] = {
         "recording every state (92-99 ms per tick in runs of 2 s)"
     ),
     "fast real time": (
-        "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.4 cores per agent) "
-        "within 2 ms beside the supervisor on 2 cores: 8 % misses here, 0.94 % in the previous run of "
-        "this command (raw agents at the same rate: 0.36 %); 333 Hz holds"
+        "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.35-0.4 cores per agent) "
+        "within 2 ms beside the supervisor on 2 cores: 2.8 % misses here, 8 % and 0.94 % in earlier runs "
+        "of this command (raw agents at the same rate: 0-0.36 %); 333 Hz holds"
     ),
 }
 
