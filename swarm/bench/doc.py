@@ -77,7 +77,7 @@ TARGET_LIMITS: dict[str, str] = {
     "exchange latency": (
         "12 agent processes wake at the same t_k on 2 cores: a state waits for its receiver to get a core "
         "and its GIL (each receiver's tick runs ~0.3 ms of Python); the raw ping-pong runs 2 otherwise idle "
-        "processes. Varies by run: p50 3.1 ms, p99 7.1 ms in the previous run of this command"
+        "processes. Varies by run: p50 4.7 and 3.1 ms, p99 12.2 and 7.1 ms in earlier runs of this command"
     ),
     "lockstep thesis-6.4": (
         "one host and the whole run met (one host 1.1-1.2 ms per tick before callbacks ran on Zenoh's "
