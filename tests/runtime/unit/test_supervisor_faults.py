@@ -311,15 +311,26 @@ async def publish(agents: list[FakeAgent], mission: Any, stop: asyncio.Event, re
         await asyncio.sleep(0.001)
 
 
+async def realtime_run(tmp_path: Path, duration_s: float) -> tuple[Setup, asyncio.Future[dict[str, Any]]]:
+    """A realtime run of three scripted agents on the fast clock, started, joined, its clock ready."""
+    s = Setup(
+        tmp_path,
+        small(duration_s=duration_s),
+        "realtime",
+        period_s=0.02,
+        monotonic=fast_clock(),
+        adopt_window_s=0,
+        flush_s=0.005,
+    )
+    task = await s.start()
+    s.join_all()
+    await until(lambda: s.sup.clock.ready)
+    return s, task
+
+
 def test_realtime_silent_agent_is_lost_until_heard(tmp_path: Path) -> None:
     async def main() -> tuple[Setup, dict[str, Any]]:
-        clock = fast_clock()
-        s = Setup(
-            tmp_path, small(duration_s=3.0), "realtime", period_s=0.02, monotonic=clock, adopt_window_s=0, flush_s=0.005
-        )
-        task = await s.start()
-        s.join_all()
-        await until(lambda: s.sup.clock.ready)
+        s, task = await realtime_run(tmp_path, 3.0)
         stop = asyncio.Event()
         talk = asyncio.ensure_future(publish([s.agents[1], s.agents[2]], s.sup.mission_time, stop))
         three = asyncio.ensure_future(publish([s.agents[3]], s.sup.mission_time, stop))
@@ -356,13 +367,7 @@ def test_a_backlog_delivered_late_is_no_absence(tmp_path: Path) -> None:
             await asyncio.sleep(0.001)
 
     async def main() -> tuple[Setup, dict[str, Any]]:
-        clock = fast_clock()
-        s = Setup(
-            tmp_path, small(duration_s=4.0), "realtime", period_s=0.02, monotonic=clock, adopt_window_s=0, flush_s=0.005
-        )
-        task = await s.start()
-        s.join_all()
-        await until(lambda: s.sup.clock.ready)
+        s, task = await realtime_run(tmp_path, 4.0)
         stop = asyncio.Event()
         talk = asyncio.ensure_future(publish([s.agents[1], s.agents[2]], s.sup.mission_time, stop))
         next_k = [0]
