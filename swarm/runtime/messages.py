@@ -8,53 +8,63 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import Any, TypeVar
+import sys
+from typing import Annotated, Any, TypeVar
 
 import msgspec
 
 SCHEMA = 1
 
+#: A float that must be finite, checked by msgspec as it decodes (NaN fails both bounds, an infinity
+#: one): the hot message's floats cost no separate walk (decode 2.1 -> 1.0 us per AgentState).
+Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max)]
 
-class AgentState(msgspec.Struct, kw_only=True):
+
+class AgentState(msgspec.Struct, kw_only=True, omit_defaults=True):
     """Published by agent `agent` at tick `tick` (mission time t): its pose and errors at t,
-    the input (v, omega) it computed for tick `input_tick` from `neighbours`, and its health."""
+    the input (v, omega) it computed for tick `input_tick` from `neighbours`, and its health.
 
-    schema: int = SCHEMA
+    Fields at their defaults are left out of the payload (a decoder fills them in): a unicycle's
+    state carries none of the other plants' and laws' empty fields (516 -> 396 B, decode ~1.5 -> 1.0 us).
+    The schema always goes out (a factory's value is never left out), so versions stay told apart.
+    """
+
+    schema: int = msgspec.field(default_factory=lambda: SCHEMA)
     agent: int
     seq: int
     tick: int
-    t: float
-    x: float
-    y: float
-    theta: float
-    e_x: float
-    e_y: float
-    theta_e: float
-    v: float = 0.0
-    omega: float = 0.0
+    t: Finite
+    x: Finite
+    y: Finite
+    theta: Finite
+    e_x: Finite
+    e_y: Finite
+    theta_e: Finite
+    v: Finite = 0.0
+    omega: Finite = 0.0
     input_tick: int = -1
     neighbours: list[int] = []
     candidates: list[int] = []
     ref_revision: int = 0
-    loop_period_s: float = 0.0
+    loop_period_s: Finite = 0.0
     deadline_misses: int = 0
-    nbr_age_max_s: float = 0.0
+    nbr_age_max_s: Finite = 0.0
     dropped: dict[str, int] = {}
     mode: str = "lockstep"
-    sent_at: float = 0.0  # mission time just before the put (realtime)
-    rx_latency_p50_s: float = 0.0  # delivery latency of neighbours' states received lately
-    rx_latency_p99_s: float = 0.0
-    rx_rate_hz: float = 0.0  # states received per second, all senders
-    nbr_age_p99_s: float = 0.0
+    sent_at: Finite = 0.0  # mission time just before the put (realtime)
+    rx_latency_p50_s: Finite = 0.0  # delivery latency of neighbours' states received lately
+    rx_latency_p99_s: Finite = 0.0
+    rx_rate_hz: Finite = 0.0  # states received per second, all senders
+    nbr_age_p99_s: Finite = 0.0
     degree_exceeded: int = 0  # ticks with more neighbours than the range graph's max_degree
     cell: list[int] | None = None  # partitioned key space: the cell it puts on and listens around
     # Beyond the Chapter 4 laws on unicycles (swarm/core/step.py says who needs what; defaults
     # keep older senders decodable):
-    extra: list[float] = []  # the plant state beyond the pose at t: [phi] car-like, [v, omega] dynamic
-    error_rate: list[float] = []  # cascade-dynamic: robot-frame error rates (3.6) at t, 3 floats
-    e_rate: list[float] = []  # formations with car-likes: world-frame error rate e_i' at t, 2 floats
+    extra: list[Finite] = []  # the plant state beyond the pose at t: [phi] car-like, [v, omega] dynamic
+    error_rate: list[Finite] = []  # cascade-dynamic: robot-frame error rates (3.6) at t, 3 floats
+    e_rate: list[Finite] = []  # formations with car-likes: world-frame error rate e_i' at t, 2 floats
     stage: int = 0  # 1: the second exchange of tick `tick` (lockstep, car-likes), e_rate set
-    input_applied: list[float] = []  # [v, omega] the safety filter let through (empty: v, omega limited)
+    input_applied: list[Finite] = []  # [v, omega] the safety filter let through (empty: v, omega limited)
     safety_active: bool = False  # the safety filter changed this robot's last input
     safety_feasible: bool = True  # ... and met every barrier
 
@@ -240,12 +250,15 @@ class Decoder:
         scalars = [f.name for f in fields if f.type is float]
         self._scalars = operator.attrgetter(*scalars) if len(scalars) > 1 else None
         plain: list[Any] = [int, str, bool, list[int], dict[str, int], list[int] | None, list[bytes]]
+        plain += [Finite, list[Finite]]  # msgspec checked them
         plain += [] if self._scalars is None else [float]
         # Lists of floats (AgentState's rates and extras: empty for most laws) are summed as one.
         lists = [f.name for f in fields if f.type == list[float]]
         self._lists = operator.attrgetter(*lists) if len(lists) > 1 else None
         plain += [] if self._lists is None else [list[float]]
         self._walk = [f.name for f in fields if f.type not in plain]
+        # PerturbAck's NaN defaults say "not applied"; an all-Finite message has nothing left to check.
+        self._check = kind is not PerturbAck and bool(scalars or lists or self._walk)
 
     def decode(self, payload: bytes) -> Any:
         try:
@@ -264,12 +277,14 @@ class Decoder:
                 raise Dropped("malformed", str(exc)) from exc
             if isinstance(raw, dict) and raw.get("schema") not in (None, SCHEMA):
                 raise Dropped("version", f"schema {raw.get('schema')!r}, expected {SCHEMA}") from exc
+            if not _all_finite(raw):  # a Finite field's bound
+                raise Dropped("non_finite", str(exc)) from exc
             raise Dropped("malformed", str(exc)) from exc
         except msgspec.DecodeError as exc:
             raise Dropped("malformed", str(exc)) from exc
         if msg.schema != SCHEMA:
             raise Dropped("version", f"schema {msg.schema}, expected {SCHEMA}")
-        if self.kind is not PerturbAck and not self._finite(msg):
+        if self._check and not self._finite(msg):
             raise Dropped("non_finite")
         return msg
 

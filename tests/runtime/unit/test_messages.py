@@ -24,6 +24,7 @@ from swarm.runtime.messages import (
     Decoder,
     Dropped,
     Event,
+    Finite,
     Metrics,
     Perturb,
     PerturbAck,
@@ -69,8 +70,11 @@ ids = [k.__name__ for k in KINDS]
 #: Where a non-finite number can hide in each type, as (field, value carrying `bad`).
 #: PerturbAck is absent on purpose: NaN is its "not applied" default for t, x and y.
 NON_FINITE_SLOTS: dict[type[msgspec.Struct], list[tuple[str, Any]]] = {
-    AgentState: [(f, None) for f in ("t", "x", "y", "theta", "e_x", "e_y", "theta_e", "v", "omega", "sent_at")]
-    + [(f, lambda bad: [0.1, bad]) for f in ("extra", "error_rate", "e_rate", "input_applied")],
+    AgentState: [
+        (f.name, None if f.type == Finite else lambda bad: [0.1, bad])
+        for f in msgspec.structs.fields(AgentState)
+        if f.type in (Finite, list[Finite])
+    ],
     Reference: [("period_s", None), ("resume", lambda bad: [(1, 0.1, 0.2, 0.3, 1.0), (2, 0.1, bad, 0.3, 1.0)])],
     Tick: [
         ("t", None),
@@ -200,10 +204,21 @@ def test_every_float_field_is_covered_by_the_non_finite_cases() -> None:
             continue
         carries = {f.name for f in msgspec.structs.fields(kind) if "float" in str(f.type) or "Any" in str(f.type)}
         covered = {f for f, _ in NON_FINITE_SLOTS[kind]} if kind in NON_FINITE_SLOTS else set()
-        if kind is AgentState:  # its scalar floats are checked all at once: a sample of them suffices
-            assert covered <= carries
-        else:
-            assert covered == carries, kind.__name__
+        assert covered == carries, kind.__name__
+    assert len(NON_FINITE_SLOTS[AgentState]) == 20  # every Finite field of AgentState, each on its own
+
+
+def test_a_state_leaves_its_defaults_out_but_never_its_schema() -> None:
+    bare = AgentState(agent=2, seq=1, tick=0, t=0.0, x=0.0, y=0.0, theta=0.0, e_x=0.0, e_y=0.0, theta_e=0.0)
+    sent = msgspec.msgpack.decode(encode(bare))
+    assert sent["schema"] == SCHEMA and "extra" not in sent and "mode" not in sent
+    assert Decoder(AgentState).decode(encode(bare)) == bare
+    assert len(encode(bare)) < len(msgspec.msgpack.encode(as_map(bare)))
+
+
+def test_a_later_schemas_state_without_its_defaults_is_still_version() -> None:
+    fields = {k: v for k, v in as_map(GOOD[AgentState]).items() if k in ("agent", "seq", "tick", "t", "x", "y")}
+    assert reason(AgentState, packed(fields | {"schema": SCHEMA + 1, "theta": 0.0, "e_x": 0.0})) == "version"
 
 
 def test_perturb_ack_carries_nan_for_not_applied() -> None:
