@@ -147,7 +147,8 @@ def check_reformed(d: Deployment, codes: dict[str, int | None], lost: set[int] |
         gone = summary["runtime"]["lost"]
         assert lost <= {x["agent"] for x in gone}, gone
         # Others may blink (the router re-declares their tokens as the cut link closes).
-        assert all((x["gap_s"] or 0.0) < BLINK_S for x in gone if x["agent"] not in lost), gone
+        long_blinks = [x for x in gone if x["agent"] not in lost and (x["gap_s"] or 0.0) >= BLINK_S]
+        assert not long_blinks, (long_blinks, [e for e in d.events() if e["kind"] in ("agent-left", "agent-joined")])
     assert codes == expect, (codes, {n: d.log(n)[-2000:] for n, c in codes.items() if c != expect[n]})
     m = summary["metrics"]
     assert max(m["final_e_norm_m"]) < 0.1, m["final_e_norm_m"]
