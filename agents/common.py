@@ -214,6 +214,7 @@ def agent_options(settings: Settings, ids: list[int]) -> AgentOptions:
         raise SwarmError(f"--pose ({env_of('pose')}) is one robot's start pose; this process runs {len(ids)}")
     return AgentOptions(
         max_age_s=settings.max_age,
+        phase=settings.phase,
         allow=settings.allow,
         period_s=settings.dt,
         pose=settings.pose,

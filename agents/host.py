@@ -18,7 +18,7 @@ from swarm.settings import Settings
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = p or argparse.ArgumentParser(prog="swarm host", description="Run several robots in one process.")
     add_flags(p, "scenario", "agents", "formation", "max_age", "dt", "allow", "reference_timeout", "log_level")
-    add_flags(p, "max_perturbation", "supervisor_grace", "orphan_timeout")
+    add_flags(p, "max_perturbation", "supervisor_grace", "orphan_timeout", "phase")
     add_zenoh_flags(p, "endpoint to listen on (default tcp/127.0.0.1:0)")
     return p
 

@@ -17,7 +17,7 @@ from swarm.settings import Settings
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = p or argparse.ArgumentParser(prog="swarm agent", description="Run one robot of a formation.")
     add_flags(p, "scenario", "id", "formation", "max_age", "dt", "pose", "allow", "reference_timeout", "log_level")
-    add_flags(p, "max_perturbation", "supervisor_grace", "orphan_timeout")
+    add_flags(p, "max_perturbation", "supervisor_grace", "orphan_timeout", "phase")
     add_zenoh_flags(p, "endpoint to listen on (default tcp/127.0.0.1:0)")
     return p
 

@@ -53,6 +53,7 @@ Metres = Annotated[float, Field(gt=0, allow_inf_nan=False), Allowed("a positive,
 Finite = Annotated[float, Field(allow_inf_nan=False), Allowed("a finite number")]
 RobotId = Annotated[int, Field(ge=1), Allowed("a robot id (a whole number from 1)")]
 Port = Annotated[int, Field(ge=1, le=65535), Allowed("a port number 1..65535")]
+Phase = Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False), Allowed("a fraction of the period, 0 <= phase < 1")]
 Mode = Literal["lockstep", "realtime"]
 
 
@@ -142,6 +143,9 @@ class Settings(BaseSettings):
         None, description="robot ids, e.g. 1-50 or 1-3,7"
     )
     max_age: Seconds = Field(0.25, description="neighbour data older than this is not used [s]")
+    phase: Phase = Field(
+        0.0, description="realtime: tick this fraction of a period after each t_k (swarm launch spreads its processes)"
+    )
     pose: Pose | None = Field(None, description="start pose x,y,theta instead of the scenario's")
     reference_timeout: Seconds = Field(60.0, description="wait this long for a supervisor [s]")
     max_perturbation: Metres = Field(5.0, description="refuse displacement requests larger than this [m]")
@@ -167,6 +171,11 @@ class Settings(BaseSettings):
         False, description="write into an --out that holds a run; start more processes than the resource check allows"
     )
     quiet: bool = Field(False, description="no live status table")
+    aligned: bool = Field(
+        False,
+        description="realtime: every robot process ticks at t_k (default: the K processes tick at t_k + k/K of "
+        "a period, so that they do not all want the CPU at once)",
+    )
     dashboard: bool = Field(False, description="also run the Rerun dashboard")
     save: Path | None = Field(None, description="dashboard: record to this .rrd file")
     serve: bool = Field(False, description="dashboard: serve gRPC and the web viewer")

@@ -71,6 +71,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         out,
         allow=settings.allow,
         hosts=settings.hosts,
+        spread=not settings.aligned,
         dashboard=dashboard,
         connect=settings.connect,
         supervisor_args=forwarded(settings, "supervisor"),
@@ -182,6 +183,7 @@ def add_commands(sub: Any) -> None:
         "quiet",
         "hosts",
         "cell",
+        "aligned",
     )
     add_flags(sp, "out", out="results directory (default runs/<scenario>-<mode>)")
     add_flags(sp, "join_timeout", "max_age", "reference_timeout", "log_level")

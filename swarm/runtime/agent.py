@@ -47,6 +47,7 @@ PEER_TIMEOUT_PERIODS = 100
 @dataclass(frozen=True)
 class AgentOptions:
     max_age_s: float = 0.25
+    phase: float = 0.0  # realtime: tick at t_k + phase * period (swarm/runtime/drivers.py)
     allow: tuple[str, ...] = ()
     period_s: float | None = None  # realtime loop period instead of the supervisor's
     pose: tuple[float, float, float] | None = None  # one robot's start pose instead of the scenario's
@@ -378,7 +379,7 @@ class AgentNode:
         assert self.robots is not None
         robots = self.robots
         driver = RealtimeDriver(
-            self.local, self.mission, lambda: robots.view.period_s, self._realtime_tick, robots.hold
+            self.local, self.mission, lambda: robots.view.period_s, self._realtime_tick, robots.hold, self.options.phase
         )
         robots.misses = lambda: driver.misses
         await driver.run(self.stop)

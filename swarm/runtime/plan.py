@@ -25,6 +25,7 @@ class Plan:
     out_dir: Path
     allow: tuple[str, ...] = ()
     hosts: int = 0  # 0: one process per robot
+    spread: bool = True  # realtime: robot process k of K ticks at t_k + k/K of a period (--phase)
     agents: list[int] | None = None  # default: all
     dashboard: list[str] | None = None  # the dashboard's own flags, or no dashboard
     connect: tuple[str, ...] = ()  # endpoints the supervisor and dashboard also connect to (observers)
@@ -87,10 +88,12 @@ def commands(plan: Plan, endpoint: str, launcher: str) -> dict[str, list[str]]:
             *(py, "-m", "agents.dashboard", "--connect", endpoint, "--connect", launcher, *also),
             *("--formation", s.formation, *plan.dashboard),
         ]
-    for module, name, chunk in plan.robot_processes():
+    processes = plan.robot_processes()
+    for k, (module, name, chunk) in enumerate(processes):
         which = ["--agents", ",".join(map(str, chunk))] if module == "agents.host" else ["--id", str(chunk[0])]
+        phase = ["--phase", repr(k / len(processes))] if plan.spread and plan.mode == "realtime" and k else []
         cmds[name] = [
             *(py, "-m", module, scenario, *which, "--connect", endpoint, "--formation", s.formation),
-            *(*plan.agent_args, *allow),
+            *(*plan.agent_args, *phase, *allow),
         ]
     return cmds

@@ -85,8 +85,8 @@ def tick_states(
 
 def _beyond_chapter_4(r: Robots, obs: Observation) -> list[dict[str, Any]]:
     """Per robot, the fields the Chapter 3 and 5 laws, car-likes and the safety filter fill
-    (swarm/core/step.py); the Chapter 4 laws on unicycles leave them at their defaults (still
-    encoded: 369 -> 450 B for a default state)."""
+    (swarm/core/step.py); the Chapter 4 laws on unicycles leave them at their defaults, which
+    the encoder leaves out (AgentState is omit_defaults)."""
     out: list[dict[str, Any]] = [{} for _ in r.ids]
     if obs.state is not None and obs.state.shape[1] > 3:
         for d, row in zip(out, obs.state[:, 3:].tolist(), strict=True):

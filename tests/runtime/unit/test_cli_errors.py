@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -166,7 +167,39 @@ def test_agent_options_come_from_the_settings() -> None:
     o = agent_options(resolve({"max_perturbation": "0.3", "supervisor_grace": "1.5", "orphan_timeout": "7"}), [1])
     assert (o.max_perturbation_m, o.supervisor_grace_s, o.orphan_timeout_s) == (0.3, 1.5, 7.0)
     d = agent_options(resolve(), [1])
-    assert (d.max_perturbation_m, d.supervisor_grace_s, d.orphan_timeout_s) == (5.0, 5.0, 60.0)
+    assert (d.max_perturbation_m, d.supervisor_grace_s, d.orphan_timeout_s, d.phase) == (5.0, 5.0, 60.0, 0.0)
+    assert agent_options(resolve({"phase": "0.25"}), [1]).phase == 0.25
+
+
+@pytest.mark.parametrize("value", ["1", "1.5", "-0.1", "nan", "half"])
+def test_a_phase_outside_zero_to_one_is_refused(value: str) -> None:
+    from swarm.settings import SettingsError, resolve
+
+    with pytest.raises(SettingsError, match="0 <= phase < 1"):
+        resolve({"phase": value})
+
+
+def phases(plan: Plan) -> dict[str, float]:
+    from swarm.runtime.plan import commands
+
+    out = {}
+    for name, cmd in commands(plan, "tcp/127.0.0.1:1", "tcp/127.0.0.1:2").items():
+        if name.startswith(("agent-", "host-")):
+            out[name] = float(cmd[cmd.index("--phase") + 1]) if "--phase" in cmd else 0.0
+    return out
+
+
+def test_launch_spreads_its_robot_processes_over_the_period_unless_aligned() -> None:
+    assert phases(plan_of(4)) == {"agent-1": 0.0, "agent-2": 0.25, "agent-3": 0.5, "agent-4": 0.75}
+    assert sorted(phases(plan_of(12, hosts=3)).values()) == [0.0, 1 / 3, 2 / 3]
+    assert set(phases(replace(plan_of(4), spread=False)).values()) == {0.0}
+    assert set(phases(replace(plan_of(4), mode="lockstep")).values()) == {0.0}  # lockstep has no clock to spread
+
+
+def test_aligned_reaches_the_plan(tmp_path: Path, launched: list[Plan]) -> None:
+    main(["launch", "thesis-4.4", "--quiet", "--out", str(tmp_path / "a"), "--aligned"])
+    main(["launch", "thesis-4.4", "--quiet", "--out", str(tmp_path / "b")])
+    assert [p.spread for p in launched] == [False, True]
 
 
 # ---- the resource check ----

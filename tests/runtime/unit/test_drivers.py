@@ -8,7 +8,9 @@ from swarm.runtime.clock import FakeClock, MissionClock
 from swarm.runtime.drivers import RealtimeDriver
 
 
-def run_driver(work: dict[int, float], period: float = 0.1, last: int = 12) -> tuple[list[int], list[float], int]:
+def run_driver(
+    work: dict[int, float], period: float = 0.1, last: int = 12, phase: float = 0.0, released: list[float] | None = None
+) -> tuple[list[int], list[float], int]:
     clock = FakeClock(start=100.0)
     mission = MissionClock(clock.now)
     mission.set_origin(0.0)
@@ -18,12 +20,14 @@ def run_driver(work: dict[int, float], period: float = 0.1, last: int = 12) -> t
 
     def step(k: int, t: float) -> None:
         assert abs(t - k * period) < 1e-12
+        if released is not None:
+            released.append(mission.now())
         ticks.append(k)
         clock.advance(work.get(k, 0.01))  # this tick's compute time
         if k >= last:
             stop.set()
 
-    driver = RealtimeDriver(clock, mission, lambda: period, step, held.append)
+    driver = RealtimeDriver(clock, mission, lambda: period, step, held.append, phase)
     asyncio.run(driver.run(stop))
     return ticks, held, driver.misses
 
@@ -54,3 +58,27 @@ def test_the_first_tick_is_the_next_one_on_the_grid() -> None:
     mission.set_origin(2.34)  # mission time 2.34 s now
     driver = RealtimeDriver(clock, mission, lambda: 0.1, lambda k, t: None, lambda s: None)
     assert driver.first_tick() == 24
+
+
+def test_a_phase_releases_each_tick_that_fraction_of_a_period_after_t_k_with_t_k_itself() -> None:
+    released: list[float] = []
+    ticks, held, misses = run_driver({}, phase=0.25, released=released)
+    assert ticks == list(range(13)) and held == [] and misses == 0
+    assert max(abs(r - (k + 0.25) * 0.1) for k, r in zip(ticks, released, strict=True)) < 1e-9
+
+
+def test_with_a_phase_the_deadline_is_a_period_after_the_release() -> None:
+    # Released at t_k + 0.05 s: a tick of 0.09 s ends 0.04 s past t_k + period, but within a period
+    # of its release (no miss); one of 0.11 s is past it (one miss, and no period skipped).
+    assert run_driver({3: 0.09}, phase=0.5)[2] == 0
+    ticks, held, misses = run_driver({3: 0.11}, phase=0.5)
+    assert ticks == list(range(13)) and held == [] and misses == 1
+    ticks, held, misses = run_driver({5: 0.35}, phase=0.5)  # the stall above, as it plays with a phase
+    assert ticks == [0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12] and misses == 3
+
+
+def test_with_a_phase_the_first_tick_is_the_next_release() -> None:
+    clock = FakeClock(start=5.0)
+    mission = MissionClock(clock.now)
+    mission.set_origin(2.34)  # tick 23 is released at 2.30 + 0.075 = 2.375 s: still ahead
+    assert RealtimeDriver(clock, mission, lambda: 0.1, lambda k, t: None, lambda s: None, 0.75).first_tick() == 23
