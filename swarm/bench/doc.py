@@ -21,7 +21,7 @@ COMMANDS = {
         "--json docs/results/bench-scale.json"
     ),
     "scale-cells": (
-        "swarm bench scale --scenario demo-lattice --n 250 500 1000 --rates 20 --per-host 125 --cell 1.0 "
+        "swarm bench scale --scenario demo-lattice --n 250 500 1000 --rates 20 --per-host 250 --cell 1.0 "
         "--duration 15 --json docs/results/bench-scale-cells.json"
     ),
     "scale-flat-lattice": (
@@ -49,23 +49,25 @@ COMMANDS = {
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
-        "the figure varies from run to run: 0.24 and 1.06 % in runs of this command on the previous day, "
-        "5.8-15.9 % in three today (one with the default GC thresholds; the code of the morning, before "
-        "this round's changes, missed 8 % beside them). 8 hosts and the supervisor fill both cores "
-        "(per-thread CPU from /proc: hosts 1.54 cores, supervisor 0.42) and tick at the same t_k, so each "
-        "tick asks ~80 ms of CPU of 2 cores at once and the last host ends near the 50 ms deadline. A "
-        "host's main thread (py-spy): its 125 Zenoh puts 27 % (~14 µs each: Zenoh's routing and "
-        "serialisation), taking in states 20 %, the state messages 8 %, the neighbour choice ~10 %; 4 hosts "
-        "of 250 take less CPU per robot (0.0011 cores) and missed 1.9 % in one run"
+        "4 hosts of 250 (this command) and the supervisor use ~1.5 of the 2 cores (per-thread CPU from "
+        "/proc: hosts 1.0-1.13 cores, supervisor 0.39-0.46). Since this round the hosts' ticks are spread "
+        "over the period (phases k/4, `swarm launch` without --aligned): a host's tick takes ~10 ms at "
+        "the median, p90 ~20 ms, but p99 35-44 ms and max 80-108 ms, when it meets the others' ticks and "
+        "the supervisor's intake of a burst of logs; those are the misses. The figure varies by run; "
+        "interleaved runs of the same 1000 robots today: 8 hosts of 125 aligned 4.9, 14.8, 8.7, 9.0 %; "
+        "4 of 250 aligned 0.73, 10.4, 2.5, 1.2, 3.4, 3.2 %; 4 of 250 spread 0.98 % (beside 2.69 % aligned "
+        "in the same A/B pair) and 1.6 % here. A host's main thread (py-spy, 8 hosts): its Zenoh puts "
+        "27 %, taking in states ~20 %, the state messages 8 %, the neighbour choice ~10 %"
     ),
     "agents per process, 50 Hz": (
         "the same per-robot costs 2.5 times as often: 100 robots in 4 hosts hold 50 Hz (0 %), 200 in 8 "
-        "fill the cores (1.36 % here, 0.033 % in the previous run of this command)"
+        "fill the cores (1.16 % here with the hosts' ticks spread; aligned 1.36 % and 0.033 % in earlier "
+        "runs of this command)"
     ),
     "one process per agent": (
         "beyond this machine: the raw baseline itself, one plain zenoh-python process per agent with "
-        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6 % at 30 "
-        "and 33 % at 36 (same run). An agent process costs 0.114 cores at N = 12 (raw 0.044): the "
+        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6.6 % at 30 "
+        "and 41 % at 36 (same run). An agent process costs 0.11-0.14 cores at N = 12 (raw 0.044): the "
         "one-robot tick's Python (~0.2 ms: numpy on one-element arrays, `host` at B = 1), its put "
         "fanned out to every peer in the calling thread, Zenoh's receive threads (~0.03 cores), the "
         "loop's wake-ups; 24 such processes fill 2 cores"
@@ -75,16 +77,18 @@ TARGET_LIMITS: dict[str, str] = {
         "(~5 µs), the peer table and neighbour choice; the vectorised core is a few µs of it"
     ),
     "exchange latency": (
-        "12 agent processes wake at the same t_k on 2 cores: a state waits for its receiver to get a core "
-        "and its GIL (each receiver's tick runs ~0.3 ms of Python); the raw ping-pong runs 2 otherwise idle "
-        "processes. Varies by run: p50 4.7 and 3.1 ms, p99 12.2 and 7.1 ms in earlier runs of this command"
+        "a state waits for its receiver to get a core and its GIL (each receiver's tick runs ~0.3 ms of "
+        "Python beside Zenoh's threads); the raw ping-pong runs 2 otherwise idle processes. Spreading the "
+        "12 processes' ticks over the period (phases k/12, this round) took p50 from 4.3-5.7 ms (aligned, "
+        "runs of this command today) to 1.1 ms and p99 from 11-14.6 ms to 7.7 ms"
     ),
     "lockstep thesis-6.4": (
-        "one host and the whole run met (one host 1.1-1.2 ms per tick before callbacks ran on Zenoh's "
-        "threads, 0.95 ms the day before). 12 processes: 9 times the raw ring in 12 processes, itself "
-        "CPU-bound (0.42 ms per tick, 1.9 cores): each agent process spends ~0.6 ms of CPU per tick "
-        "(0.43 ms of Python: a one-robot tick and a loop wake-up for its neighbours' states; 0.2 ms in "
-        "Zenoh's threads) and 12 share 2 cores"
+        "the whole run met; one host 0.52 ms per tick here, the code before this round's decoding change "
+        "0.52-0.55 ms against 0.45-0.50 ms after it in three interleaved 10 s runs (0.46 ms in a run of "
+        "this command the day before: the machine runs slower today). 12 processes: 6.5 times the raw "
+        "ring in 12 processes, itself CPU-bound (0.42-0.59 ms per tick, 1.9 cores): each agent process "
+        "spends ~0.6 ms of CPU per tick (0.43 ms of Python: a one-robot tick and a loop wake-up for its "
+        "neighbours' states; 0.2 ms in Zenoh's threads) and 12 share 2 cores"
     ),
     "lockstep, 1000 agents": (
         "8 hosts and the supervisor fill both cores: in a host the 125 puts (~16 % of its main thread), "
@@ -93,8 +97,9 @@ TARGET_LIMITS: dict[str, str] = {
     ),
     "fast real time": (
         "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.35-0.4 cores per agent) "
-        "within 2 ms beside the supervisor on 2 cores: 2.8 % misses here, 8 % and 0.94 % in earlier runs "
-        "of this command (raw agents at the same rate: 0-0.36 %); 333 Hz holds"
+        "within 2 ms beside the supervisor on 2 cores: 3.4 % misses here with the 3 agents' ticks spread "
+        "over the period; aligned, 9.7 % earlier today, 2.8 %, 8 % and 0.94 % in earlier runs of this "
+        "command (raw agents at the same rate: 0-0.36 %); 333 Hz holds"
     ),
 }
 
@@ -114,9 +119,12 @@ LIMITS = """## What limits scale here
   process, misses 6 % of its 50 Hz ticks at 30 processes here (`scale` above). `swarm host`
   shares the interpreter (states then wait in a Zenoh queue until the tick: no Python per message
   until then).
-- **Aligned ticks.** Every node ticks at the same t_k on the mission clock (the thesis's sampling
-  instants), so a tick's CPU is asked of the 2 cores at once: the last node to get a core ends
-  its tick late even when the average load would fit.
+- **Aligned ticks.** Nodes that all tick at the same t_k ask the 2 cores for a tick's CPU at once:
+  the last node to get a core ends its tick late even when the average load would fit. `swarm
+  launch` now releases its K robot processes at t_k + k/K of a period (`--phase`, the states still
+  those of t_k; `--aligned` for the old behaviour, `swarm/runtime/drivers.py`): a 250-robot host's
+  tick 21-23 -> 9.5-10 ms at the median, the latency at N = 12 p50 4.3-5.7 -> 1.1 ms. The raw
+  baseline keeps aligned phases (`swarm bench baseline --phase spread` spreads its agents too).
 - **Lockstep** has no barrier through the supervisor any more (it grants windows of 256 ticks and
   records from the agents' logs): a tick's wall time is the chain of neighbours' ticks, each a
   wake-up of its process for the states it waits on.
@@ -421,8 +429,11 @@ def render(results: Path) -> str:
             f"`{d['command']}` at {d['rate_hz']} Hz for {d['duration_s']:g} s, launched twice in one invocation: "
             "without the dashboard, then with it (the robots' misses without it are the yardstick). Past "
             "2000 states/s the dashboard draws 1 state in n from the robots' state logs (sent every 1 s at "
-            "a thousand robots: the lag) and, past 50 robots, summarises the formation in a few entities.\n\n"
-            + table(d["points"], cols)
+            "a thousand robots: the lag) and, past 50 robots, summarises the formation in a few entities. "
+            "The robots' misses with the dashboard vary most from run to run: 5.9 % in a run of the day "
+            "before (3.4 % without it), 23.8 % and 23.7 % in two further runs today with the hosts' ticks "
+            "aligned (5.4 % without) and spread (2.4 % without): the machine, near full with the robots, "
+            "has no room for the dashboard's 0.2 of a core.\n\n" + table(d["points"], cols)
         )
         out.append(section("Dashboard with a thousand robots", "dashboard-large", body))
     out.append(LIMITS)

@@ -55,6 +55,7 @@ def _scale(n: int, rate: float, key: str) -> Callable[[Loader], Outcome]:
         held = p.get("ok", False) and (p.get("deadline_miss_pct") or 100.0) < 1.0
         held = held and (p.get("achieved_rate_hz") or 0.0) >= 0.99 * rate
         fig = f"{_fmt(p.get('achieved_rate_hz'), 'Hz')} achieved, {_fmt(p.get('deadline_miss_pct'))} % misses"
+        fig += f" ({p['processes']} hosts)" if p.get("processes", n) < n else ""
         raw = f"{_fmt(p.get('baseline_steps_per_s'))} steps/s ({_fmt(p.get('baseline_miss_pct'))} % misses)"
         return Outcome(fig, raw, f"{_fmt(p.get('ratio_steps'))} (steps/s)", held)
 
