@@ -53,10 +53,11 @@ TARGET_LIMITS: dict[str, str] = {
         "/proc: hosts 1.0-1.13 cores, supervisor 0.39-0.46). Since this round the hosts' ticks are spread "
         "over the period (phases k/4, `swarm launch` without --aligned): a host's tick takes ~10 ms at "
         "the median, p90 ~20 ms, but p99 35-44 ms and max 80-108 ms, when it meets the others' ticks and "
-        "the supervisor's intake of a burst of logs; those are the misses. The figure varies by run; "
-        "interleaved runs of the same 1000 robots today: 8 hosts of 125 aligned 4.9, 14.8, 8.7, 9.0 %; "
-        "4 of 250 aligned 0.73, 10.4, 2.5, 1.2, 3.4, 3.2 %; 4 of 250 spread 0.98 % (beside 2.69 % aligned "
-        "in the same A/B pair) and 1.6 % here. A host's main thread (py-spy, 8 hosts): its Zenoh puts "
+        "the supervisor's intake of a burst of logs; those are the misses. Not reliably met: the figure "
+        "varies by run. With the ticks spread, 7 runs of 1000 robots in 4 hosts today: 0.24 % (here), "
+        "1.6 % (an earlier run of this command), 0.98, 0.53, 0.69, 0.49, 0.45 % (30 s launches), so 5 of 7 "
+        "under 1 %; aligned, interleaved the same day: 8 hosts of 125 4.9, 14.8, 8.7, 9.0 %, 4 of 250 "
+        "0.73, 10.4, 2.5, 1.2, 3.4, 3.2, 2.69 %. A host's main thread (py-spy, 8 hosts): its Zenoh puts "
         "27 %, taking in states ~20 %, the state messages 8 %, the neighbour choice ~10 %"
     ),
     "agents per process, 50 Hz": (
