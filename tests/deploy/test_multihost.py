@@ -35,6 +35,8 @@ DETECTION_SLACK_S = 0.6
 #: Agents the fault did not cut may blink: their tokens re-declared by the router as the cut link
 #: closes, gone and back within this (check_reformed; the runtime's `lost` gap of such an agent).
 BLINK_S = 0.5
+#: How long test_partition_of_an_agent_host cuts host a off the router.
+CUT_S = 5.0
 #: Zenoh 1.10 limitation, measured: when several sessions die at once, the router's close of one
 #: can block on undeclaring towards another dead one, whose DELETE then comes only at the heal.
 #: Agents stop coupling with a neighbour whose data is older than this (agents' --max-age default).
@@ -136,9 +138,12 @@ def silence(cols: dict[str, Any], agent: int) -> tuple[float, float]:
     return float(t[k]), float(t[k + 1])
 
 
-def check_reformed(d: Deployment, codes: dict[str, int | None], lost: set[int] | None = None) -> None:
+def check_reformed(
+    d: Deployment, codes: dict[str, int | None], lost: set[int] | None = None, others_away_s: float = BLINK_S
+) -> None:
     """Every process exited cleanly and the formation re-formed; `lost`: the agents the fault cut off
-    (the run is then honestly "degraded" and the supervisor exits 1)."""
+    (the run is then honestly "degraded" and the supervisor exits 1); the others may be away less
+    than `others_away_s` (a blink, unless the fault stalls the router for them too)."""
     summary = d.summary()
     expect = {n: 0 for n in codes}
     if lost:
@@ -147,7 +152,7 @@ def check_reformed(d: Deployment, codes: dict[str, int | None], lost: set[int] |
         gone = summary["runtime"]["lost"]
         assert lost <= {x["agent"] for x in gone}, gone
         # Others may blink (the router re-declares their tokens as the cut link closes).
-        long_blinks = [x for x in gone if x["agent"] not in lost and (x["gap_s"] or 0.0) >= BLINK_S]
+        long_blinks = [x for x in gone if x["agent"] not in lost and (x["gap_s"] or 0.0) >= others_away_s]
         assert not long_blinks, (long_blinks, [e for e in d.events() if e["kind"] in ("agent-left", "agent-joined")])
     assert codes == expect, (codes, {n: d.log(n)[-2000:] for n, c in codes.items() if c != expect[n]})
     m = summary["metrics"]
@@ -161,7 +166,7 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
         with d.started():
             time.sleep(12.0)
             net.link("a", up=False)
-            time.sleep(5.0)
+            time.sleep(CUT_S)
             net.link("a", up=True)
             codes = d.finish(timeout=120)
         events = d.events()
@@ -196,7 +201,11 @@ def test_partition_of_an_agent_host(tmp_path: Path) -> None:
         # The recording learns a robot's states in logs (every LOG_REALTIME_S): its last recorded state
         # may precede the cut by up to one log interval, so the cut is known to within that.
         assert max(still_coupled, default=0.0) <= MAX_AGE_S + LOG_REALTIME_S + 0.1, max(still_coupled)
-        check_reformed(d, codes, lost={1, 2, 3})
+        # The limitation above also stalls the router's forwarding while it blocks: under load (two
+        # busy loops beside the suite) one uncut agent's states were dropped from the cut to the heal
+        # (3.9 s missing from its recording, honestly reported away 4.0 s). Its data, not its token:
+        # the token check above still holds it to a blink.
+        check_reformed(d, codes, lost={1, 2, 3}, others_away_s=CUT_S + 0.5)
 
 
 def test_router_restart(tmp_path: Path) -> None:
