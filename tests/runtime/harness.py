@@ -41,6 +41,11 @@ def run_swarm(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess
     return subprocess.run(swarm_cmd(*args), capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
 
 
+#: How long an event may trail its supervisor's log line (under two busy loops beside the suite,
+#: "run-started" once had not arrived when "run starts" was in the log).
+EVENT_AFTER_LOG_S = 10.0
+
+
 class Lifecycle:
     """A formation's lifecycle events as they arrive. By default it listens on its own loopback
     endpoint: a process started with `--connect lifecycle.endpoint` (a supervisor, or `swarm
@@ -76,6 +81,9 @@ class Lifecycle:
             return bool(text and log and log.exists() and text in log.read_text(errors="replace"))
 
         assert self.watch.wait(seen, timeout, alive), f"no {kind!r} event within {timeout:g} s"
+        # Seen in the log first (a loaded machine wrote the line before the event arrived): the
+        # event itself is on its way.
+        self.watch.wait(lambda: self.watch.find(kind, who) is not None, EVENT_AFTER_LOG_S, alive)
         return self.watch.find(kind, who)
 
     def close(self) -> None:
