@@ -10,9 +10,10 @@ is a whitelist (default_permission "deny"): a message no rule allows is dropped 
   reference and its cmd/* keys, and put the reference, ticks, clock, control and metrics.
 - operator (swarm perturb / retune / dashboard): read anything under swarm/ (subscribe, query,
   liveliness), put only events (the dashboard's "ready"); it serves nothing.
-- agent i: read anything under swarm/ except that it may not query command keys; put (and
-  hold a liveliness token) only under swarm/*/agent/i/** and swarm/*/cell/*/*/agent/i/**, never
-  on cmd keys; declare a queryable and reply only on its own swarm/*/agent/i/cmd/perturb.
+- agent i: read anything under swarm/ except that it may not query command keys (nor another
+  agent's queryable); put only under swarm/*/agent/i/** and swarm/*/cell/*/*/agent/i/**, never on
+  cmd keys; hold a liveliness token only on its own swarm/*/alive/i; declare a queryable and reply
+  only on its own swarm/*/perturb/i.
 - every identity may be sent anything (egress is allowed); the filter is on what each sends.
 
 Why a whitelist: Zenoh's deny rules match a message only when the rule's key expression
@@ -35,7 +36,7 @@ from pathlib import Path
 SUPERVISOR_KEYS = ["reference", "tick", "clock", "control", "metrics", "events"]
 #: What only the supervisor serves or answers: queryables and replies on these are its alone.
 SERVED_KEYS = ["swarm/*/reference", "swarm/*/tick", "swarm/*/clock", "swarm/*/control", "swarm/*/cmd/**"]
-COMMAND_KEYS = ["swarm/*/cmd/**", "swarm/*/agent/*/cmd/**"]
+COMMAND_KEYS = ["swarm/*/cmd/**", "swarm/*/perturb/*"]
 #: Zenoh 1.10's access-control message kinds.
 MESSAGES = [
     "put",
@@ -78,6 +79,14 @@ def own_keys(i: int) -> list[str]:
     return [f"swarm/*/agent/{i}/**", f"swarm/*/cell/*/*/agent/{i}/**"]
 
 
+def own_token(i: int) -> str:
+    return f"swarm/*/alive/{i}"
+
+
+def own_queryable(i: int) -> str:
+    return f"swarm/*/perturb/{i}"
+
+
 def access_control(agents: int) -> dict[str, object]:
     ids = [f"agent-{i}" for i in range(1, agents + 1)]
     supervisor_puts = [f"swarm/*/{k}" for k in SUPERVISOR_KEYS]
@@ -97,7 +106,7 @@ def access_control(agents: int) -> dict[str, object]:
             [k for k in supervisor_puts if k != "swarm/*/events"],
         ),
         rule("serve-not-the-supervisors", "deny", ["ingress"], serve, SERVED_KEYS),
-        rule("serve-no-agents", "deny", ["ingress"], serve, ["swarm/*/agent/*/cmd/**"]),
+        rule("serve-no-agents", "deny", ["ingress"], serve, ["swarm/*/perturb/*"]),
     ]
     policies: list[dict[str, object]] = [
         {"id": "supervisor", "rules": ["trusted"], "subjects": ["supervisor"]},
@@ -121,10 +130,10 @@ def access_control(agents: int) -> dict[str, object]:
     ]
     for i in range(1, agents + 1):
         rules.append(rule(f"own-keys-{i}", "allow", ["ingress"], ["put", "delete"], own_keys(i)))
-        rules.append(rule(f"own-token-{i}", "allow", ["ingress"], ["liveliness_token"], [f"swarm/*/agent/{i}/alive"]))
-        rules.append(rule(f"own-queryable-{i}", "allow", ["ingress"], serve, [f"swarm/*/agent/{i}/cmd/perturb"]))
+        rules.append(rule(f"own-token-{i}", "allow", ["ingress"], ["liveliness_token"], [own_token(i)]))
+        rules.append(rule(f"own-queryable-{i}", "allow", ["ingress"], serve, [own_queryable(i)]))
         mine = [f"own-keys-{i}", f"own-token-{i}", f"own-queryable-{i}"]
-        others = [key for j in range(1, agents + 1) if j != i for key in own_keys(j)]
+        others = [key for j in range(1, agents + 1) if j != i for key in [*own_keys(j), own_token(j), own_queryable(j)]]
         if others:
             rules.append(
                 rule(f"not-others-keys-{i}", "deny", ["ingress"], ["put", "delete", "liveliness_token", *serve], others)

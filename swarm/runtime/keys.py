@@ -4,9 +4,11 @@ swarm/<f>/agent/<i>/state         AgentState, put by agent i every tick (flat ke
 swarm/<f>/cell/<cx>/<cy>/agent/<i>/state
                                   the same with a range-partitioned key space (graph.cell_m): agent
                                   i puts on the cell it is in, and on both cells on a crossing tick
-swarm/<f>/agent/<i>/log           StateLog: lockstep, agent i's states since its last log (to the supervisor)
-swarm/<f>/agent/<i>/alive         liveliness token of agent i
-swarm/<f>/agent/<i>/cmd/perturb   queryable of agent i: displace the robot (supervisor only)
+swarm/<f>/agent/<i>/log           StateLog: agent i's states since its last log (to the supervisor)
+swarm/<f>/agent/<i>/view          AgentState: realtime, past VIEW_BUDGET_HZ (swarm/runtime/robots.py),
+                                  every n-th of agent i's states, for observers (the dashboard)
+swarm/<f>/alive/<i>               liveliness token of agent i
+swarm/<f>/perturb/<i>             queryable of agent i: displace the robot (supervisor only)
 swarm/<f>/reference               Reference: queryable (current) and put (on change), by the supervisor
 swarm/<f>/clock                   Clock: mission time, realtime mode
 swarm/<f>/tick                    Tick: lockstep mode, a window of ticks
@@ -16,6 +18,12 @@ swarm/<f>/events                  Event: perturbation, edges, joins/leaves, drop
 swarm/<f>/cmd/perturb             queryable of the supervisor: `swarm perturb` asks here
 swarm/<f>/cmd/reference           queryable of the supervisor: change the reference or gains
 swarm/<f>/supervisor/alive        liveliness token of the supervisor
+
+What each agent declares (its token, its queryable) lives outside agent/: Zenoh routes a sample by
+walking its resource tree, comparing the sample's key with every sibling at each level, and a
+thousand agents' tokens and queryables under agent/ made each state, log and view a thousand
+comparisons at every receiver (~0.1 ms a sample, measured with plain zenoh-python: 0.023 -> 0.15
+cores for 1500 samples/s; a supervisor's or dashboard's receive threads at 0.1-0.14 cores).
 """
 
 from __future__ import annotations
@@ -68,15 +76,22 @@ class Keys:
     def all_logs(self) -> str:
         return f"{self.base}/agent/*/log"
 
+    def view(self, agent: int) -> str:
+        return f"{self.base}/agent/{agent}/view"
+
+    @property
+    def all_views(self) -> str:
+        return f"{self.base}/agent/*/view"
+
     def alive(self, agent: int) -> str:
-        return f"{self.base}/agent/{agent}/alive"
+        return f"{self.base}/alive/{agent}"
 
     @property
     def all_alive(self) -> str:
-        return f"{self.base}/agent/*/alive"
+        return f"{self.base}/alive/*"
 
     def agent_perturb(self, agent: int) -> str:
-        return f"{self.base}/agent/{agent}/cmd/perturb"
+        return f"{self.base}/perturb/{agent}"
 
     @property
     def reference(self) -> str:
@@ -115,8 +130,8 @@ class Keys:
         return f"{self.base}/supervisor/alive"
 
     def agent_of(self, key: str) -> int | None:
-        """The agent id in an agent key (…/agent/<i>/…), or None (memoised: every state names one
-        of a few thousand keys, and this runs for each)."""
+        """The agent id in an agent key (…/agent/<i>/…, alive/<i>, perturb/<i>), or None (memoised:
+        every state names one of a few thousand keys, and this runs for each)."""
         known = self._agent_of.get(key, _UNKNOWN)
         if known is not _UNKNOWN:
             return known  # type: ignore[return-value]
@@ -129,10 +144,14 @@ class Keys:
         if not key.startswith(self.base + "/"):
             return None
         parts = key[len(self.base) + 1 :].split("/")
-        if parts[0] == "cell":  # cell/<cx>/<cy>/agent/<i>/...
-            parts = parts[3:]
-        if len(parts) < 2 or parts[0] != "agent":
-            return None
+        if parts[0] in ("alive", "perturb"):  # alive/<i>, perturb/<i>
+            if len(parts) != 2:
+                return None
+        else:
+            if parts[0] == "cell":  # cell/<cx>/<cy>/agent/<i>/...
+                parts = parts[3:]
+            if len(parts) < 2 or parts[0] != "agent":
+                return None
         try:
             return int(parts[1])
         except ValueError:

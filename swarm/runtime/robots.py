@@ -2,7 +2,8 @@
 
 The tick's data flow, for all B robots at once:
     take_states (PeerTable) -> core.observe -> neighbour choice (peers.py) -> core.act -> plant
-    -> publish (one AgentState per robot, on its own key)
+    -> publish (one AgentState per robot, on its own key; past the observers' budget every n-th
+       also on its view key, for the dashboard: view_stride)
 
 A formation with car-likes (core.exchanges == 2, swarm/core/step.py) exchanges twice per tick in
 lockstep: after the neighbour choice each robot publishes its e_i' (core.act_speed) in a second
@@ -55,6 +56,11 @@ DESIRED_AHEAD = 64
 #: takes in at most ~1000 logs a second (each a Zenoh callback on its receive threads).
 LOG_FORMATION = 250
 LOG_REALTIME_MAX_S = 1.0
+#: Realtime: states an observer (the dashboard) takes in per second at most. Past it (robots x
+#: rate) each robot also puts every n-th of its states on its view key (Keys.view), the ticks
+#: staggered by id, and observers subscribe to those instead of every state: a thousand robots'
+#: state logs (8 MB/s) cost a dashboard 0.2 of a core, half of it in Zenoh's receive threads.
+VIEW_BUDGET_HZ = 2000.0
 
 
 def realtime_log_interval(robots: int) -> float:
@@ -69,6 +75,15 @@ def lockstep_log_interval(robots: int) -> float:
     thousand robots: per-tick logs of 1000 robots kept its Zenoh receive threads at a third of a
     core). LOG_TICKS and the end of each granted window still flush sooner."""
     return max(LOG_S, min(LOG_REALTIME_MAX_S, robots / (4 * LOG_FORMATION)))
+
+
+def view_stride(robots: int, period_s: float, mode: str) -> int:
+    """Every n-th state of each robot to its view key: 1 (no view: observers take every state) in
+    lockstep and up to VIEW_BUDGET_HZ states a second; past it the n that brings robots / period_s
+    / n under it."""
+    if mode != "realtime" or period_s <= 0:
+        return 1
+    return max(1, math.ceil(robots / period_s / VIEW_BUDGET_HZ - 1e-9))
 
 
 class Robots:
@@ -127,6 +142,8 @@ class Robots:
         self._logs: list[list[bytes]] = [[] for _ in ids]
         self._logged_at = 0.0
         self._log_every_s = LOG_S
+        self._view_pubs: list[Any] = []
+        self._view_due: list[frozenset[int]] = []  # by tick mod stride: the robots (b) that put a view
         self._now: Callable[[], float] = lambda: 0.0
         self.retune(view)
 
@@ -142,6 +159,7 @@ class Robots:
             self._may[b, list(view.potential(i))] = True
         if getattr(self, "_subscribe", None) is not None:
             self._follow_graph()
+            self._follow_view()
 
     # ---- declarations ----
 
@@ -181,6 +199,7 @@ class Robots:
         self._log_pubs = [self.bus.publisher(self.keys.log(i), block=lockstep) for i in self.ids]
         self._log_every_s = lockstep_log_interval(self.view.size) if lockstep else realtime_log_interval(self.view.size)
         self._now = now
+        self._follow_view()
         for i in self.ids:
             self._handles.append(self.bus.queryable(self.keys.agent_perturb(i), _forward(soon, on_perturb, i)))
         for i in self.ids:
@@ -201,6 +220,17 @@ class Robots:
         for key in set(self._flat) - want:
             self._flat.pop(key).close()
 
+    def _follow_view(self) -> None:
+        """Past VIEW_BUDGET_HZ: robot i puts its tick-k state on its view key when (k + i) % n == 0
+        (n = view_stride), so a host's view puts are spread over the ticks."""
+        n = view_stride(self.view.size, self.view.period_s, self.view.mode)
+        if n == 1:
+            self._view_due = []
+            return
+        if not self._view_pubs:
+            self._view_pubs = [self.bus.publisher(self.keys.view(i)) for i in self.ids]
+        self._view_due = [frozenset(b for b, i in enumerate(self.ids) if (r + i) % n == 0) for r in range(n)]
+
     def _cell_publisher(self, i: int, block: bool) -> CellPublisher:
         return CellPublisher(lambda c: self.bus.publisher(self.keys.cell_state(c, i), block))
 
@@ -210,7 +240,7 @@ class Robots:
 
     def close(self) -> None:
         self.flush_log()
-        for h in [*self._handles, *self._pubs, *self._log_pubs, *self._flat.values()]:
+        for h in [*self._handles, *self._pubs, *self._log_pubs, *self._view_pubs, *self._flat.values()]:
             h.close()
         if self._cells is not None:
             self._cells.close()
@@ -290,10 +320,14 @@ class Robots:
         if cells is not None and self._cells is not None and stage == 0:
             self._cells.follow(cells)
         pubs, logs, log = self._pubs, self._logs, bool(self._log_pubs) and stage == 0
+        due = self._view_due
+        view = due[k % len(due)] if due and stage == 0 and k >= 0 else frozenset()
         for b, msg in enumerate(tick_states(self, k, t, obs, figures, sent_at, cells, stage)):
             payload = encode(msg)
             if log:
                 logs[b].append(payload)
+            if b in view:
+                self._view_pubs[b].put(payload)
             if cells is None:
                 pubs[b].put(payload)
             else:

@@ -116,7 +116,7 @@ def attack(config: str, endpoint: str, formation: str, seconds: float) -> int:
             "control": k.control,
             "cmd/perturb": k.perturb,
             "cmd/reference": k.set_reference,
-            "agent/1/cmd/perturb": k.agent_perturb(1),
+            "perturb/1": k.agent_perturb(1),
         }
         queryables = [s.declare_queryable(key, answer(name)) for name, key in targets.items()]
         time.sleep(1.0)  # let the declarations reach the router (which drops them)
@@ -229,7 +229,7 @@ def observe(config: str, endpoint: str, formation: str, seconds: float) -> int:
             "clock": replies(k.clock),
             "control": replies(k.control),
             "cmd/perturb": replies(k.perturb, encode(Perturb(agent=2, dx=0.0, dy=0.0)), timeout=5.0),
-            "agent/1/cmd/perturb": replies(k.agent_perturb(1), encode(Perturb(agent=1, dx=0.0, dy=0.0)), timeout=5.0),
+            "perturb/1": replies(k.agent_perturb(1), encode(Perturb(agent=1, dx=0.0, dy=0.0)), timeout=5.0),
         }
         time.sleep(seconds)
         for sub in subs:
@@ -363,7 +363,7 @@ def test_an_agent_certificate_can_neither_serve_nor_put_what_only_the_supervisor
     assert not ref[0]["forged"] and ref[0]["run"] == armed["run"], ref
     # Nobody serves ticks, clock or control; the supervisor's and agent 1's acks are the only ones.
     assert result["tick"] == [] and result["clock"] == [] and result["control"] == [], result
-    for key in ("cmd/perturb", "agent/1/cmd/perturb"):
+    for key in ("cmd/perturb", "perturb/1"):
         assert result[key] and not any(r["forged"] for r in result[key]), (key, result[key])
         assert all(r["key"].endswith(key) for r in result[key]), (key, result[key])
     # The router never even routed a query to the attacker's queryables.

@@ -15,7 +15,7 @@ python -m tests.runtime.garbage fuzz --listen EP --formation F --agents N --seed
 
 What the fuzzer sends, on every key a swarm process listens to (states, flat and odd keys that
 match the agents' subscription; reference, tick, clock, control, events, metrics; queries on
-agent/<i>/cmd/perturb, cmd/perturb, cmd/reference and reference), as payloads of every schema:
+perturb/<i>, cmd/perturb, cmd/reference and reference), as payloads of every schema:
 random bytes, truncated and bit-flipped messages, other schema versions, messages of another
 schema, deeply nested msgpack, padded messages (an unknown 64 KiB field), and the key's own schema
 mutated from what the run really sends: huge, negative, NaN and infinite numbers, wrong types,

@@ -24,6 +24,10 @@ def test_cells_and_keys() -> None:
     assert k.cell_state((-1, 2), 7) == "swarm/f/cell/-1/2/agent/7/state"
     assert k.agent_of(k.cell_state((-1, 2), 7)) == 7 and k.agent_of(k.state(7)) == 7
     assert k.agent_of("swarm/f/cell/1/2/agent/x/state") is None and k.agent_of("swarm/g/agent/1/state") is None
+    assert k.agent_of(k.alive(7)) == 7 and k.agent_of(k.agent_perturb(7)) == 7 and k.agent_of(k.view(7)) == 7
+    odd = ("cell/1/2", "alive/7/x", "perturb", "cell/1/2/alive/7", "supervisor/alive")
+    for bad in (f"swarm/f/{key}" for key in odd):
+        assert k.agent_of(bad) is None, bad
 
 
 def test_every_point_within_a_cell_of_a_robot_is_in_its_nine_cells() -> None:

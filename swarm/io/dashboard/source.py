@@ -11,45 +11,20 @@ from __future__ import annotations
 import asyncio
 import collections
 import logging
-import math
 from typing import Any
 
 from swarm.io.dashboard.model import FormationModel
 from swarm.runtime.bus import Bus, Handle, Inbox, Sample
 from swarm.runtime.clock import MissionClock
 from swarm.runtime.keys import Keys
-from swarm.runtime.messages import (
-    MAX_LOG_STATES,
-    AgentState,
-    Clock,
-    Control,
-    Decoder,
-    Dropped,
-    Event,
-    Metrics,
-    Reference,
-    StateLog,
-    encode,
-)
+from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Dropped, Event, Metrics, Reference, encode
+from swarm.runtime.robots import VIEW_BUDGET_HZ, view_stride
 
 log = logging.getLogger("swarm.io.dashboard")
 
 WHO = "dashboard"
 STATE_CAPACITY = 1 << 16  # states a poll may find waiting (a lockstep run at full speed, a slow write)
-LOG_CAPACITY = 1 << 13  # state logs a poll may find waiting (a thousand robots send ~1000 a second)
-#: Realtime states drawn per second at most. Past it (robots x rate) the dashboard does not
-#: subscribe to every state: it takes each robot's state logs (StateLog, which the robots send the
-#: supervisor every 0.25 s, every 1 s at a thousand robots: swarm/runtime/robots.py) and draws
-#: every n-th state of each, n = ceil(robots x rate / STATE_BUDGET_HZ); its log says so.
-STATE_BUDGET_HZ = 2000.0
-
-
-def log_stride(robots: int, period_s: float, mode: str) -> int:
-    """Draw every n-th state: 1 (every state, from the state keys) in lockstep and up to
-    STATE_BUDGET_HZ states a second; past it the n that brings robots / period_s / n under it."""
-    if mode != "realtime" or period_s <= 0:
-        return 1
-    return max(1, math.ceil(robots / period_s / STATE_BUDGET_HZ - 1e-9))
+VIEW_CAPACITY = 1 << 13  # view states a poll may find waiting (~2000 a second: VIEW_BUDGET_HZ)
 
 
 class BusSource:
@@ -73,14 +48,14 @@ class BusSource:
         self.run_started = False  # the supervisor's run-started event came
         self.run_id = ""  # the run of the reference, when the supervisor names it
         self.dropped: collections.Counter[str] = collections.Counter()
-        kinds = (AgentState, StateLog, Reference, Metrics, Event, Control, Clock)
+        kinds = (AgentState, Reference, Metrics, Event, Control, Clock)
         self._dec: dict[Any, Decoder] = {k: Decoder(k) for k in kinds}
         self._alive: collections.deque[Sample] = collections.deque()
         self._supervisor_seen = False  # set from the watcher: announce again
         self._inboxes: dict[str, Inbox] = {}
         self._handles: list[Handle] = []
-        self.stride = 1  # draw every state (1), or every n-th of each robot's state logs (log_stride)
-        self.decimated = 0  # states not drawn (the budget above)
+        self.stride = 1  # draw every state (1), or every n-th of each robot's, from its view key
+        self.decimated = 0  # states not drawn: the ticks between a robot's view states
 
     # ---- lifetime ----
 
@@ -152,9 +127,9 @@ class BusSource:
             for s in drained:
                 self._state(s)
         else:
-            drained = self._inboxes["log"].drain()
+            drained = self._inboxes["view"].drain()
             for s in drained:
-                self._log(s)
+                self._view(s)
             if not self.model.large:  # (a large formation is coordinated at each take)
                 self.model.coordinate()
         n += len(drained)
@@ -170,12 +145,13 @@ class BusSource:
         return n
 
     def _choose_intake(self) -> None:
-        """After a reference: every state from the state keys, or (past STATE_BUDGET_HZ) every
-        n-th state of each robot's logs. The subscription changes with it: a thousand robots'
-        states at 20 Hz kept this process, and the hosts sending them, short of CPU."""
+        """After a reference: every state from the state keys, or (past VIEW_BUDGET_HZ states a
+        second, swarm/runtime/robots.py) every n-th state of each robot from its view key. The
+        subscription changes with it: a thousand robots' states at 20 Hz kept this process, and the
+        hosts sending them, short of CPU."""
         m = self.model
         assert m.scenario is not None
-        stride = log_stride(m.scenario.size, m.period_s, m.mode)
+        stride = view_stride(m.scenario.size, m.period_s, m.mode)
         if stride == self.stride or not self._inboxes:
             self.stride = stride
             return
@@ -183,14 +159,14 @@ class BusSource:
         self.stride = stride
         if was == 1:
             self._inboxes.pop("state").close()
-            self._inboxes["log"] = bus.inbox(k.all_logs, LOG_CAPACITY)
+            self._inboxes["view"] = bus.inbox(k.all_views, VIEW_CAPACITY)
         elif stride == 1:
-            self._inboxes.pop("log").close()
+            self._inboxes.pop("view").close()
             self._inboxes["state"] = bus.inbox(k.all_states, self.state_capacity)
         if stride > 1:
             text = (
-                f"dashboard: {m.scenario.size} robots at {1 / m.period_s:g} Hz: drawn from their state logs, "
-                f"1 state in {stride} (decimating to {STATE_BUDGET_HZ:g} states/s at most)"
+                f"dashboard: {m.scenario.size} robots at {1 / m.period_s:g} Hz: drawn from their view keys, "
+                f"1 state in {stride} (decimating to {VIEW_BUDGET_HZ:g} states/s at most)"
             )
             log.warning("%s", text)
             self.model.note(text, "WARN")
@@ -224,30 +200,20 @@ class BusSource:
             return
         self.model.on_state(msg, coordinate=not self.model.large)
 
-    def _log(self, s: Sample) -> None:
-        """Every stride-th state of one robot's log, the newest always, none it has drawn already."""
-        msg = self._decode(StateLog, s.payload)
-        if msg is None:
+    def _view(self, s: Sample) -> None:
+        """One robot's view state: drawn if newer than its latest; the ticks in between are counted
+        as decimated (not sent to observers, or lost)."""
+        state = self._decode(AgentState, s.payload)
+        if state is None:
             return
-        if self.keys.agent_of(s.key) != msg.agent:
+        if self.keys.agent_of(s.key) != state.agent:
             self.dropped["wrong_sender"] += 1
             return
-        if len(msg.states) > MAX_LOG_STATES:
-            self.dropped["oversized"] += 1
-            return
-        last = self.model.latest.get(msg.agent)
-        picked = msg.states[len(msg.states) - 1 :: -self.stride][::-1]
-        self.decimated += len(msg.states) - len(picked)
-        for payload in picked:
-            state = self._decode(AgentState, payload)
-            if state is None:
-                continue
-            if state.agent != msg.agent:
-                self.dropped["wrong_sender"] += 1
-                continue
-            if last is not None and state.tick <= last.tick:
-                continue  # drawn from the state keys before the switch, or an old log again
-            self.model.on_state(state, coordinate=False)
+        last = self.model.latest.get(state.agent)
+        if last is not None and state.tick <= last.tick:
+            return  # drawn from the state keys before the switch
+        if self.model.on_state(state, coordinate=False) and last is not None:
+            self.decimated += state.tick - last.tick - 1
 
     def _metrics(self, s: Sample) -> None:
         msg = self._decode(Metrics, s.payload)

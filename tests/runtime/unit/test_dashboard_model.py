@@ -31,14 +31,12 @@ from swarm.io.dashboard.model import PER_ROBOT_MAX, SAFETY_ACTIVE, SAFETY_INFEAS
 from swarm.runtime.bus import MemoryNetwork
 from swarm.runtime.keys import Keys
 from swarm.runtime.messages import (
-    MAX_LOG_STATES,
     AgentState,
     Control,
     Decoder,
     Event,
     Metrics,
     Reference,
-    StateLog,
     encode,
 )
 from swarm.scenario import load_scenario
@@ -354,24 +352,24 @@ def test_sink_indexes_ticks_in_lockstep_only(tmp_path: Path) -> None:
 
 
 def test_the_budget_gives_every_state_in_lockstep_and_small_formations_and_a_stride_past_it() -> None:
-    from swarm.io.dashboard.source import STATE_BUDGET_HZ, log_stride
+    from swarm.runtime.robots import VIEW_BUDGET_HZ, view_stride
 
-    assert log_stride(1000, 0.05, "lockstep") == 1
-    assert log_stride(12, 0.02, "realtime") == 1
-    assert log_stride(int(STATE_BUDGET_HZ * 0.05), 0.05, "realtime") == 1  # exactly at the budget
-    assert log_stride(1000, 0.05, "realtime") == math.ceil(20000 / STATE_BUDGET_HZ)
-    assert log_stride(1001, 0.05, "realtime") == math.ceil(20020 / STATE_BUDGET_HZ)
+    assert view_stride(1000, 0.05, "lockstep") == 1
+    assert view_stride(12, 0.02, "realtime") == 1
+    assert view_stride(int(VIEW_BUDGET_HZ * 0.05), 0.05, "realtime") == 1  # exactly at the budget
+    assert view_stride(1000, 0.05, "realtime") == math.ceil(20000 / VIEW_BUDGET_HZ)
+    assert view_stride(1001, 0.05, "realtime") == math.ceil(20020 / VIEW_BUDGET_HZ)
 
 
-def test_past_its_budget_the_source_draws_every_nth_state_of_the_logs_and_says_so(
+def test_past_its_budget_the_source_draws_the_robots_view_states_and_says_so(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """Realtime, robots x rate above STATE_BUDGET_HZ: no subscription to the states any more; each
-    robot's state logs give every n-th state, the newest always, none twice; the skipped ones are
-    counted and the recording's log says so. A lockstep reference brings the states back."""
-    import swarm.io.dashboard.source as source
+    """Realtime, robots x rate above VIEW_BUDGET_HZ: no subscription to the states any more; each
+    robot's view key gives its every n-th state, none twice, from its own robot only; the ticks in
+    between are counted and the recording's log says so. A lockstep reference brings the states back."""
+    import swarm.runtime.robots as robots
 
-    monkeypatch.setattr(source, "STATE_BUDGET_HZ", 500.0)  # 3 robots at 500 Hz: every 3rd state
+    monkeypatch.setattr(robots, "VIEW_BUDGET_HZ", 500.0)  # 3 robots at 500 Hz: every 3rd state
     net = MemoryNetwork()
     other = net.session()
     model = FormationModel()
@@ -380,34 +378,27 @@ def test_past_its_budget_the_source_draws_every_nth_state_of_the_logs_and_says_s
     for a in (1, 2, 3):
         model.on_alive(a, True)
 
-    def log_of(a: int, ticks: range, sender: int | None = None) -> None:
-        msg = StateLog(agent=a if sender is None else sender, states=[encode(state(a, k)) for k in ticks])
-        other.put(KEYS.log(a), encode(msg))
-
     other.put(KEYS.reference, encode(reference("realtime")))
     src.poll()
     assert src.stride == 3
     other.put(KEYS.state(1), encode(state(1, 50)))  # no longer heard
-    for a in (1, 2, 3):
-        log_of(a, range(10))
-    log_of(2, range(10, 20), sender=3)  # robot 3's log on robot 2's key: dropped
-    other.put(KEYS.log(3), encode(StateLog(agent=3, states=[b""] * (MAX_LOG_STATES + 1))))  # dropped unread
+    for k in range(0, 10, 3):
+        for a in (1, 2, 3):
+            other.put(KEYS.view(a), encode(state(a, k)))
+    other.put(KEYS.view(2), encode(state(3, 12)))  # robot 3's state on robot 2's key: dropped
+    other.put(KEYS.view(1), encode(state(1, 6)))  # drawn already
     src.poll()
     b = model.take()
     assert {i: list(rows.tick) for i, rows in b.robots.items()} == {a: [0, 3, 6, 9] for a in (1, 2, 3)}
     assert b.coordination is not None and list(b.coordination.tick) == [9]  # once per poll, not per state
-    assert src.decimated == 3 * 6 and src.dropped["wrong_sender"] == 1 and src.dropped["oversized"] == 1
-    assert any("state logs, 1 state in 3" in row.text for row in b.texts)
-
-    log_of(1, range(7, 13))  # overlaps what was drawn: 12 and 9 picked, 9 drawn already
-    src.poll()
-    assert list(model.take().robots[1].tick) == [12]
+    assert src.decimated == 3 * 6 and src.dropped["wrong_sender"] == 1
+    assert any("view keys, 1 state in 3" in row.text for row in b.texts)
 
     other.put(KEYS.reference, encode(reference("lockstep", revision=2)))
     src.poll()
     assert src.stride == 1
     other.put(KEYS.state(1), encode(state(1, 13)))
-    log_of(1, range(13, 20))  # no longer heard
+    other.put(KEYS.view(1), encode(state(1, 14)))  # no longer heard
     src.poll()
     assert list(model.take().robots[1].tick) == [13]
 
