@@ -29,7 +29,7 @@ COMMANDS = {
         "--json docs/results/bench-scale-flat-lattice.json"
     ),
     "scale-cells-50": (
-        "swarm bench scale --scenario demo-lattice --n 100 200 --rates 50 --per-host 25 --cell 1.0 "
+        "swarm bench scale --scenario demo-lattice --n 100 200 --rates 50 --per-host 50 --cell 1.0 "
         "--duration 15 --json docs/results/bench-scale-cells-50.json"
     ),
     "scale-lockstep": (
@@ -49,21 +49,24 @@ COMMANDS = {
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
-        "4 hosts of 250 (this command) and the supervisor use ~1.5 of the 2 cores (per-thread CPU from "
-        "/proc: hosts 1.0-1.13 cores, supervisor 0.39-0.46). Since this round the hosts' ticks are spread "
-        "over the period (phases k/4, `swarm launch` without --aligned): a host's tick takes ~10 ms at "
-        "the median, p90 ~20 ms, but p99 35-44 ms and max 80-108 ms, when it meets the others' ticks and "
-        "the supervisor's intake of a burst of logs; those are the misses. Not reliably met: the figure "
-        "varies by run. With the ticks spread, 7 runs of 1000 robots in 4 hosts today: 0.24 % (here), "
-        "1.6 % (an earlier run of this command), 0.98, 0.53, 0.69, 0.49, 0.45 % (30 s launches), so 5 of 7 "
-        "under 1 %; aligned, interleaved the same day: 8 hosts of 125 4.9, 14.8, 8.7, 9.0 %, 4 of 250 "
-        "0.73, 10.4, 2.5, 1.2, 3.4, 3.2, 2.69 %. A host's main thread (py-spy, 8 hosts): its Zenoh puts "
-        "27 %, taking in states ~20 %, the state messages 8 %, the neighbour choice ~10 %"
+        "the hosts and the supervisor fill ~1.7 of the 2 cores (per-thread CPU from /proc, 8 hosts of "
+        "125 today: hosts 1.4-1.6 cores, supervisor 0.24-0.27; 4 hosts of 250, this command, cost "
+        "less: fewer border states and processes). This round the supervisor "
+        "lost its receive threads' 0.1 core (agents' tokens and queryables moved out of agent/, "
+        "swarm/runtime/keys.py); a host's tick takes ~10 ms at the median, p90 ~20 ms, but p99 35-44 ms "
+        "and max 80-108 ms, when it meets the others' ticks; those are the misses. Not reliably met: "
+        "the figure varies by run and with the machine's own speed, which varied by a third today "
+        "(`host` at B = 100: 11.5-15.9 µs in runs minutes apart). The round before, with the ticks "
+        "spread: 0.24, 1.6, 0.98, 0.53, 0.69, 0.49, 0.45 %; this round 0.88 % (here). 8 hosts of 125, "
+        "30 s launches interleaved with the code before this round: 3.6, 2.2, 1.8, 12.8 % against 4.1, "
+        "4.8 %. A host's main thread (py-spy, 8 hosts): its Zenoh puts 27 %, taking in states ~20 %, the "
+        "state messages 8 %, the neighbour choice ~10 %; its receive threads (~0.05 cores a host) route "
+        "each state over the cell keys (perf: Zenoh's get_matches and key intersections)"
     ),
     "agents per process, 50 Hz": (
-        "the same per-robot costs 2.5 times as often: 100 robots in 4 hosts hold 50 Hz (0 %), 200 in 8 "
-        "fill the cores (1.16 % here with the hosts' ticks spread; aligned 1.36 % and 0.033 % in earlier "
-        "runs of this command)"
+        "the same per-robot costs 2.5 times as often: 200 robots in 4 hosts of 50 (this command) hold "
+        "50 Hz with 0.033 % misses (also 0.033 % in a trial run the same hour), where 8 hosts of 25 missed "
+        "1.16 % the round before: fewer processes, fewer border states"
     ),
     "one process per agent": (
         "beyond this machine: the raw baseline itself, one plain zenoh-python process per agent with "
@@ -94,7 +97,8 @@ TARGET_LIMITS: dict[str, str] = {
     "lockstep, 1000 agents": (
         "8 hosts and the supervisor fill both cores: in a host the 125 puts (~16 % of its main thread), "
         "the reach sets and neighbour choice (~20 %), taking in states; in the supervisor decoding and "
-        "recording every state (92-99 ms per tick in runs of 2 s)"
+        "recording every state (92-99 ms per tick in runs of 2 s). This round's key change, which took "
+        "0.1 core off the supervisor's receive threads in realtime, left it at 81.4 ms (81.6 before)"
     ),
     "fast real time": (
         "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.35-0.4 cores per agent) "
@@ -429,12 +433,16 @@ def render(results: Path) -> str:
         body = (
             f"`{d['command']}` at {d['rate_hz']} Hz for {d['duration_s']:g} s, launched twice in one invocation: "
             "without the dashboard, then with it (the robots' misses without it are the yardstick). Past "
-            "2000 states/s the dashboard draws 1 state in n from the robots' state logs (sent every 1 s at "
-            "a thousand robots: the lag) and, past 50 robots, summarises the formation in a few entities. "
-            "The robots' misses with the dashboard vary most from run to run: 5.9 % in a run of the day "
-            "before (3.4 % without it), 23.8 % and 23.7 % in two further runs today with the hosts' ticks "
-            "aligned (5.4 % without) and spread (2.4 % without): the machine, near full with the robots, "
-            "has no room for the dashboard's 0.2 of a core.\n\n" + table(d["points"], cols)
+            "2000 states/s each robot also puts every n-th of its states on its view key and the dashboard "
+            "draws those (states_decimated: the ticks between them), and past 50 robots it summarises the "
+            "formation in a few entities. The robots' misses vary most from run to run, with the dashboard "
+            "and without it alike: 3.0 % without and 4.5 % with it here, 9.0 % and 7.6 %, 3.8 % and 11.7 % "
+            "in two other runs of this command the same hour (and 39 % and 60 %, 55 % and 49 % in two while "
+            "this shared machine ran slow: `host` at B = 100 took 11.2-16.4 µs per robot in runs minutes "
+            "apart, 11.4-11.7 µs around the run here). Before this round's view keys the "
+            "dashboard took the robots' state logs (8 MB/s; its receive threads 0.1 core) and ~0.2 of a "
+            "core in all, and added misses: 3.4 % without and 5.9 % with it, 2.4-5.4 % and 17-24 % in three "
+            "others.\n\n" + table(d["points"], cols)
         )
         out.append(section("Dashboard with a thousand robots", "dashboard-large", body))
     out.append(LIMITS)
