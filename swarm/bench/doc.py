@@ -70,8 +70,9 @@ TARGET_LIMITS: dict[str, str] = {
     ),
     "one process per agent": (
         "beyond this machine: the raw baseline itself, one plain zenoh-python process per agent with "
-        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6.6 % at 30 "
-        "and 41 % at 36 (same run). An agent process costs 0.11-0.14 cores at N = 12 (raw 0.044): the "
+        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6.9 % at 30 "
+        "and 38 % at 36 (same run; 6.6 and 41 % the round before). An agent process costs 0.11-0.14 "
+        "cores at N = 12 (raw 0.044): the "
         "one-robot tick's Python (~0.2 ms: numpy on one-element arrays, `host` at B = 1), its put "
         "fanned out to every peer in the calling thread, Zenoh's receive threads (~0.03 cores), the "
         "loop's wake-ups; 24 such processes fill 2 cores"
@@ -84,7 +85,8 @@ TARGET_LIMITS: dict[str, str] = {
         "a state waits for its receiver to get a core and its GIL (each receiver's tick runs ~0.3 ms of "
         "Python beside Zenoh's threads); the raw ping-pong runs 2 otherwise idle processes. Spreading the "
         "12 processes' ticks over the period (phases k/12, this round) took p50 from 4.3-5.7 ms (aligned, "
-        "runs of this command today) to 1.1 ms and p99 from 11-14.6 ms to 7.7 ms"
+        "runs of this command) to 1.1 ms and p99 from 11-14.6 ms to 7.7 ms; this round (agents' tokens "
+        "and queryables out of agent/) p50 0.94 and 1.01 ms, p99 4.3 and 6.4 ms in two runs of this command"
     ),
     "lockstep thesis-6.4": (
         "the whole run met; one host 0.52 ms per tick here, the code before this round's decoding change "
