@@ -58,8 +58,8 @@ LOG_FORMATION = 250
 LOG_REALTIME_MAX_S = 1.0
 #: Realtime: states an observer (the dashboard) takes in per second at most. Past it (robots x
 #: rate) each robot also puts every n-th of its states on its view key (Keys.view), the ticks
-#: staggered by id, and observers subscribe to those instead of every state: a thousand robots'
-#: state logs (8 MB/s) cost a dashboard 0.2 of a core, half of it in Zenoh's receive threads.
+#: staggered by id, and observers subscribe to those instead of every state (or of the robots'
+#: state logs: 8 MB/s at a thousand robots, against 0.9 MB/s of view states).
 VIEW_BUDGET_HZ = 2000.0
 
 
