@@ -104,9 +104,9 @@ TARGET_LIMITS: dict[str, str] = {
     ),
     "fast real time": (
         "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.35-0.4 cores per agent) "
-        "within 2 ms beside the supervisor on 2 cores: 3.4 % misses here with the 3 agents' ticks spread "
-        "over the period; aligned, 9.7 % earlier today, 2.8 %, 8 % and 0.94 % in earlier runs of this "
-        "command (raw agents at the same rate: 0-0.36 %); 333 Hz holds"
+        "within 2 ms beside the supervisor on 2 cores: 6.4 % misses here with the 3 agents' ticks spread "
+        "over the period (3.4 % in the round before's run); aligned, 9.7 %, 2.8 %, 8 % and 0.94 % in "
+        "earlier runs of this command (raw agents at the same rate: 0-0.36 %); 333 Hz holds (0.59 % here)"
     ),
 }
 
