@@ -434,17 +434,19 @@ def render(results: Path) -> str:
         cols += ["states_logged", "states_decimated", "lag_p50_ms", "lag_max_ms"]
         body = (
             f"`{d['command']}` at {d['rate_hz']} Hz for {d['duration_s']:g} s, launched twice in one invocation: "
-            "without the dashboard, then with it (the robots' misses without it are the yardstick). Past "
-            "2000 states/s each robot also puts every n-th of its states on its view key and the dashboard "
-            "draws those (states_decimated: the ticks between them), and past 50 robots it summarises the "
-            "formation in a few entities. The robots' misses vary most from run to run, with the dashboard "
-            "and without it alike: 3.0 % without and 4.5 % with it here, 9.0 % and 7.6 %, 3.8 % and 11.7 % "
-            "in two other runs of this command the same hour (and 39 % and 60 %, 55 % and 49 % in two while "
-            "this shared machine ran slow: `host` at B = 100 took 11.2-16.4 µs per robot in runs minutes "
-            "apart, 11.4-11.7 µs around the run here). Before this round's view keys the "
-            "dashboard took the robots' state logs (8 MB/s; its receive threads 0.1 core) and ~0.2 of a "
-            "core in all, and added misses: 3.4 % without and 5.9 % with it, 2.4-5.4 % and 17-24 % in three "
-            "others.\n\n" + table(d["points"], cols)
+            "without the dashboard, then with it (the robots' misses without it are the yardstick). Past 2000"
+            " states/s each robot also puts every n-th of its states on its view key and the dashboard draws "
+            "those (states_decimated: the ticks between them), and past 50 robots it summarises the formation"
+            " in a few entities. The robots' misses vary most from run to run, and the dashboard's 0.14 of a "
+            "core counts on a machine this full: 3.0 % without and 4.5 % with it here, 9.0 % and 7.6 %, 3.8 %"
+            " and 11.7 % in two other runs of this command the same hour (and 39 % and 60 %, 55 % and 49 % in"
+            " two while this shared machine ran slow: `host` at B = 100 took 11.2-16.4 µs per robot in runs "
+            "minutes apart, 11.4-11.7 µs around the run here); the README's command itself with --dashboard, "
+            "twice in the hour after: 21 % and 33 %, the robots' loops at a median 18.9 and 15.4 Hz, against "
+            "4.7 % without it in between. Before this round's view keys the dashboard took the robots' state "
+            "logs (8 MB/s; its receive threads 0.1 core) and ~0.2 of a core in all: 3.4 % without and 5.9 % "
+            "with it, 2.4-5.4 % and 17-24 % in three others."
+            "\n\n" + table(d["points"], cols)
         )
         out.append(section("Dashboard with a thousand robots", "dashboard-large", body))
     out.append(LIMITS)
