@@ -22,8 +22,8 @@ swarm/<f>/supervisor/alive        liveliness token of the supervisor
 What each agent declares (its token, its queryable) lives outside agent/: Zenoh routes a sample by
 walking its resource tree, comparing the sample's key with every sibling at each level, and a
 thousand agents' tokens and queryables under agent/ made each state, log and view a thousand
-comparisons at every receiver (~0.1 ms a sample, measured with plain zenoh-python: 0.023 -> 0.15
-cores for 1500 samples/s; a supervisor's or dashboard's receive threads at 0.1-0.14 cores).
+comparisons at every receiver (perf on a supervisor's and a dashboard's receive threads:
+Resource::get_matches under route_data).
 """
 
 from __future__ import annotations
