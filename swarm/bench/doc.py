@@ -444,7 +444,7 @@ def render(results: Path) -> str:
             "minutes apart, 11.4-11.7 µs around the run here); the README's command itself with --dashboard, "
             "twice in the hour after: 21 % and 33 %, the robots' loops at a median 18.9 and 15.4 Hz, against "
             "4.7 % without it in between. Before this round's view keys the dashboard took the robots' state "
-            "logs (8 MB/s; its receive threads 0.1 core) and ~0.2 of a core in all: 3.4 % without and 5.9 % "
+            "logs (8 MB/s: 1000 robots x 20 Hz x ~400 B) and ~0.2 of a core: 3.4 % without and 5.9 % "
             "with it, 2.4-5.4 % and 17-24 % in three others."
             "\n\n" + table(d["points"], cols)
         )
