@@ -191,23 +191,24 @@ class BusSource:
         self.run_id = getattr(msg, "run", "") or self.run_id  # (Reference.run: messages of newer supervisors)
         self._choose_intake()
 
-    def _state(self, s: Sample) -> None:
+    def _sender_state(self, s: Sample) -> AgentState | None:
+        """The state in a sample, if it decodes and its sender is the agent of its key."""
         msg = self._decode(AgentState, s.payload)
-        if msg is None:
-            return
-        if self.keys.agent_of(s.key) != msg.agent:
+        if msg is not None and self.keys.agent_of(s.key) != msg.agent:
             self.dropped["wrong_sender"] += 1
-            return
-        self.model.on_state(msg, coordinate=not self.model.large)
+            return None
+        return msg
+
+    def _state(self, s: Sample) -> None:
+        msg = self._sender_state(s)
+        if msg is not None:
+            self.model.on_state(msg, coordinate=not self.model.large)
 
     def _view(self, s: Sample) -> None:
         """One robot's view state: drawn if newer than its latest; the ticks in between are counted
         as decimated (not sent to observers, or lost)."""
-        state = self._decode(AgentState, s.payload)
+        state = self._sender_state(s)
         if state is None:
-            return
-        if self.keys.agent_of(s.key) != state.agent:
-            self.dropped["wrong_sender"] += 1
             return
         last = self.model.latest.get(state.agent)
         if last is not None and state.tick <= last.tick:
