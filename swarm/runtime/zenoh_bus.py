@@ -17,6 +17,7 @@ from typing import Any
 import zenoh
 
 from swarm.runtime.bus import Handle, Inbox, Publisher, Reply, Sample, _forget_on_close
+from swarm.runtime.routes import Heard, RouteKeys, Settler
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "zenoh" / "peer.json5"
 DEFAULT_SUPERVISOR_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -45,6 +46,11 @@ def zenoh_config(
     return conf
 
 
+def _wild(key_expr: str) -> bool:
+    """A key expression with wildcards: its samples' keys are declared (swarm/runtime/routes.py)."""
+    return "*" in key_expr
+
+
 def _kind(sample: Any) -> str:
     return "put" if sample.kind == zenoh.SampleKind.PUT else "delete"
 
@@ -70,9 +76,19 @@ class ZenohBus:
     def __init__(self, config: zenoh.Config) -> None:
         self.session = zenoh.open(config)
         self._handles: list[Handle] = []
+        self._routes = RouteKeys(self.session.declare_keyexpr, self.session.undeclare)
+        self._settler = Settler(self._routes)
 
-    def _track(self, entity: Any) -> Handle:
-        h = Handle(entity.undeclare)
+    def _track(self, entity: Any, heard: Heard | None = None) -> Handle:
+        if heard is None:
+            h = Handle(entity.undeclare)
+        else:
+
+            def close() -> None:
+                entity.undeclare()
+                self._routes.release(heard)  # after: no sample on the subscription's keys is on its way
+
+            h = Handle(close)
         _forget_on_close(h, self._handles)
         return h
 
@@ -87,8 +103,13 @@ class ZenohBus:
         self.session.put(key, payload)
 
     def subscribe(self, key_expr: str, callback: Callable[[Sample], None]) -> Handle:
+        hear = self._routes.watch() if _wild(key_expr) else None
+
         def on_sample(s: Any) -> None:
-            callback(Sample(str(s.key_expr), s.payload.to_bytes(), _kind(s)))  # type: ignore[arg-type]
+            key = str(s.key_expr)
+            if hear is not None:
+                hear(key)
+            callback(Sample(key, s.payload.to_bytes(), _kind(s)))  # type: ignore[arg-type]
 
         # indirect=False: the callback runs on the Zenoh thread that routes the sample (for this
         # session's own puts, the putting thread), not in a Python thread of its own per subscription
@@ -97,18 +118,27 @@ class ZenohBus:
         # deadlock on us. Measured (swarm bench lockstep, one host of 12): 1.1-1.2 -> 0.51-0.61 ms per
         # tick, as each put no longer hands the GIL to a woken subscriber thread and waits for it back.
         handler = zenoh.handlers.Callback(on_sample, indirect=False)
-        return self._track(self.session.declare_subscriber(key_expr, handler))
+        return self._track(self.session.declare_subscriber(key_expr, handler), hear)
 
     def inbox(self, key_expr: str, capacity: int = 4096) -> Inbox:
         sub = self.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(capacity))
+        hear = self._routes.watch() if _wild(key_expr) else None
 
         def drain() -> list[Sample]:
             out = []
             while (s := sub.try_recv()) is not None:
                 out.append(Sample(str(s.key_expr), s.payload.to_bytes()))
+            if hear is not None:
+                for sample in out:
+                    hear(sample.key)
             return out
 
-        box = Inbox(capacity, sub.undeclare, drain)
+        def close() -> None:
+            sub.undeclare()
+            if hear is not None:
+                self._routes.release(hear)  # after: no sample on the inbox's keys is on its way
+
+        box = Inbox(capacity, close, drain)
         _forget_on_close(box, self._handles)
         return box
 
@@ -146,8 +176,10 @@ class ZenohBus:
         return await asyncio.to_thread(ask)
 
     def close(self) -> None:
+        self._settler.stop()
         while self._handles:
             self._handles.pop().close()
+        self._routes.close()
         self.session.close()
 
     def __enter__(self) -> ZenohBus:
