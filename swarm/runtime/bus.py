@@ -103,7 +103,9 @@ class Bus(Protocol):
         next state supersedes it)."""
         ...
 
-    def put(self, key: str, payload: bytes) -> None: ...
+    def put(self, key: str, payload: bytes, block: bool = False) -> None:
+        """block: as for publisher (wait for room in the send queue rather than drop)."""
+        ...
 
     def subscribe(self, key_expr: str, callback: Callable[[Sample], None]) -> Handle: ...
 
@@ -240,7 +242,7 @@ class MemoryBus:
         if entry in table:
             table.remove(entry)
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, block: bool = False) -> None:
         self.net.puts += 1
         sample = Sample(key, payload)
         for cb in self.net.routes(key):

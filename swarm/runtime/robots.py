@@ -335,13 +335,16 @@ class Robots:
         self.seq += len(self.ids)
 
     def hello(self) -> None:
-        """State at tick -1: ready for tick 0."""
+        """State at tick -1: ready for tick 0. Its log waits for room in the send queue: a host's
+        hellos go out in one burst (a state and a log per robot), and a realtime log publisher
+        drops what does not fit; the supervisor waits for every hello."""
         self._publish(-1, 0.0, self.core.observe(0.0, self.plants.state))
-        self.flush_log()
+        self.flush_log(block=True)
 
-    def flush_log(self, due_only: bool = False) -> None:
+    def flush_log(self, due_only: bool = False, block: bool = False) -> None:
         """Send each robot's states since its last log to the supervisor (due_only: only if LOG_TICKS
-        states are waiting or LOG_S (lockstep) / realtime_log_interval (realtime) has passed)."""
+        states are waiting or LOG_S (lockstep) / realtime_log_interval (realtime) has passed;
+        block: wait for room in the send queue, whatever the publishers do)."""
         if not self._log_pubs or not self._logs[0]:
             return
         now = self._now()
@@ -349,7 +352,11 @@ class Robots:
             return
         self._logged_at = now
         for b, i in enumerate(self.ids):
-            self._log_pubs[b].put(encode(StateLog(agent=i, states=self._logs[b])))
+            payload = encode(StateLog(agent=i, states=self._logs[b]))
+            if block:
+                self.bus.put(self.keys.log(i), payload, block=True)
+            else:
+                self._log_pubs[b].put(payload)
             self._logs[b] = []
 
     def _act(

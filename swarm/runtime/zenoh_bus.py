@@ -99,8 +99,9 @@ class ZenohBus:
         _forget_on_close(h, self._handles)
         return h
 
-    def put(self, key: str, payload: bytes) -> None:
-        self.session.put(key, payload)
+    def put(self, key: str, payload: bytes, block: bool = False) -> None:
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        self.session.put(key, payload, congestion_control=congestion)
 
     def subscribe(self, key_expr: str, callback: Callable[[Sample], None]) -> Handle:
         hear = self._routes.watch() if _wild(key_expr) else None
