@@ -49,19 +49,18 @@ COMMANDS = {
 #: What the profiles showed limits each target here (prose; the figures come from the JSON).
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
-        "the hosts and the supervisor fill ~1.7 of the 2 cores (per-thread CPU from /proc, 8 hosts of "
-        "125 today: hosts 1.4-1.6 cores, supervisor 0.24-0.27; 4 hosts of 250, this command, cost "
-        "less: fewer border states and processes). This round the supervisor "
-        "lost its receive threads' 0.1 core (agents' tokens and queryables moved out of agent/, "
-        "swarm/runtime/keys.py); a host's tick takes ~10 ms at the median, p90 ~20 ms, but p99 35-44 ms "
-        "and max 80-108 ms, when it meets the others' ticks; those are the misses. Not reliably met: "
-        "the figure varies by run and with the machine's own speed, which varied by a third today "
-        "(`host` at B = 100: 11.5-15.9 µs in runs minutes apart). The round before, with the ticks "
-        "spread: 0.24, 1.6, 0.98, 0.53, 0.69, 0.49, 0.45 %; this round 0.88 % (here). 8 hosts of 125, "
-        "30 s launches interleaved with the code before this round: 3.6, 2.2, 1.8, 12.8 % against 4.1, "
-        "4.8 %. A host's main thread (py-spy, 8 hosts): its Zenoh puts 27 %, taking in states ~20 %, the "
-        "state messages 8 %, the neighbour choice ~10 %; its receive threads (~0.05 cores a host) route "
-        "each state over the cell keys (perf: Zenoh's get_matches and key intersections)"
+        "met in this run (0.64 %). The hosts and the supervisor fill most of the 2 cores. This round each "
+        "session declares the concrete keys its wildcard subscriptions hear (swarm/runtime/routes.py): "
+        "Zenoh had routed every cell-key state afresh by walking its key tree (perf: get_matches, key "
+        "intersections, ~70 % of a host's receive threads). Per-thread CPU from /proc, 8 hosts of 125 "
+        "(`swarm launch demo-lattice -n 1000 --hosts 8 --cell 1.0`, 40 s): the hosts' receive threads "
+        "0.61 -> 0.14 cores in all, the hosts 1.66 -> 1.18 cores, misses 10.9 -> 1.8 %; the supervisor "
+        "~0.31 cores (decoding and recording 20 000 states/s), the dashboard 0.15. The README's 8-host "
+        "command with the dashboard: 2.0 and 3.0 % misses in two runs (robots' loops at a median 20.0 "
+        "Hz), 1.2 % without; the round before, 21 and 33 %. A host's main thread now (py-spy): its puts "
+        "~27 %, taking in states ~30 %, the neighbour choice ~15 %. The machine ran about twice as slow "
+        "as last round on pure Python today (centralised lockstep tick 0.21 ms against 0.093 ms), so "
+        "figures near the limit vary by run"
     ),
     "agents per process, 50 Hz": (
         "the same per-robot costs 2.5 times as often: 200 robots in 4 hosts of 50 (this command) hold "
@@ -70,12 +69,12 @@ TARGET_LIMITS: dict[str, str] = {
     ),
     "one process per agent": (
         "beyond this machine: the raw baseline itself, one plain zenoh-python process per agent with "
-        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 6.9 % at 30 "
-        "and 38 % at 36 (same run; 6.6 and 41 % the round before). An agent process costs 0.11-0.14 "
-        "cores at N = 12 (raw 0.044): the "
-        "one-robot tick's Python (~0.2 ms: numpy on one-element arrays, `host` at B = 1), its put "
-        "fanned out to every peer in the calling thread, Zenoh's receive threads (~0.03 cores), the "
-        "loop's wake-ups; 24 such processes fill 2 cores"
+        "every state to every process as in the switching demo, holds 24 at 50 Hz but misses 5.0 % at 30 "
+        "and 37 % at 36 (same run). An agent process costs 0.12 cores at N = 12 (raw 0.04): its main "
+        "thread 0.058 (the one-robot tick's Python, ~0.2 ms: numpy on one-element arrays, `host` at B = "
+        "1; its put fanned out to every peer), Zenoh's receive threads 0.047 (a Python callback per "
+        "state, each taking the GIL from a Zenoh thread: PyGILState_Ensure and PyThreadState_New in "
+        "perf), tx 0.01 (per-thread CPU from /proc); 24 such processes fill 2 cores"
     ),
     "per-robot cost in a host": (
         "per robot: one encoded 29-field AgentState and its publication, the in-memory bus's key matching "
@@ -83,24 +82,26 @@ TARGET_LIMITS: dict[str, str] = {
     ),
     "exchange latency": (
         "a state waits for its receiver to get a core and its GIL (each receiver's tick runs ~0.3 ms of "
-        "Python beside Zenoh's threads); the raw ping-pong runs 2 otherwise idle processes. Spreading the "
-        "12 processes' ticks over the period (phases k/12, this round) took p50 from 4.3-5.7 ms (aligned, "
-        "runs of this command) to 1.1 ms and p99 from 11-14.6 ms to 7.7 ms; this round (agents' tokens "
-        "and queryables out of agent/) p50 0.94 and 1.01 ms, p99 4.3 and 6.4 ms in two runs of this command"
+        "Python beside Zenoh's threads); the raw ping-pong runs 2 otherwise idle processes. The ticks "
+        "spread over the period (phases k/12) took p50 from 4.3-5.7 ms to 1.1 ms two rounds ago; agents' "
+        "tokens out of agent/ to 0.94-1.01 ms (p99 4.3-6.4 ms) the round before; this round, with the "
+        "keys heard through the wildcard declared (swarm/runtime/routes.py), 0.57 ms and p99 3.4 ms in "
+        "one run of this command"
     ),
     "lockstep thesis-6.4": (
-        "the whole run met; one host 0.52 ms per tick here, the code before this round's decoding change "
-        "0.52-0.55 ms against 0.45-0.50 ms after it in three interleaved 10 s runs (0.46 ms in a run of "
-        "this command the day before: the machine runs slower today). 12 processes: 6.5 times the raw "
-        "ring in 12 processes, itself CPU-bound (0.42-0.59 ms per tick, 1.9 cores): each agent process "
-        "spends ~0.6 ms of CPU per tick (0.43 ms of Python: a one-robot tick and a loop wake-up for its "
-        "neighbours' states; 0.2 ms in Zenoh's threads) and 12 share 2 cores"
+        "the whole run met. One host 0.88 ms per tick here, but the machine ran slow: the centralised "
+        "tick took 0.21 ms in the same run against 0.093 ms last round (0.52 ms per tick then). "
+        "Interleaved 3 s runs of the code before and after this round's change: 0.81, 0.88 against 0.83, "
+        "0.79 ms (no change). 12 processes: 11.5 times the raw ring in 12 processes, itself CPU-bound "
+        "(0.47 ms per tick, 1.9 cores): each agent process spends ~0.6 ms of CPU per tick (0.43 ms of "
+        "Python: a one-robot tick and a loop wake-up for its neighbours' states; 0.2 ms in Zenoh's "
+        "threads) and 12 share 2 cores"
     ),
     "lockstep, 1000 agents": (
         "8 hosts and the supervisor fill both cores: in a host the 125 puts (~16 % of its main thread), "
         "the reach sets and neighbour choice (~20 %), taking in states; in the supervisor decoding and "
-        "recording every state (92-99 ms per tick in runs of 2 s). This round's key change, which took "
-        "0.1 core off the supervisor's receive threads in realtime, left it at 81.4 ms (81.6 before)"
+        "recording every state. 85.2 ms per tick in this run, on a machine running about twice as slow as "
+        "last round's (81.4 ms then)"
     ),
     "fast real time": (
         "3 processes at 500 Hz must finish a one-robot tick (~0.2 ms of Python; 0.35-0.4 cores per agent) "
@@ -437,15 +438,12 @@ def render(results: Path) -> str:
             "without the dashboard, then with it (the robots' misses without it are the yardstick). Past 2000"
             " states/s each robot also puts every n-th of its states on its view key and the dashboard draws "
             "those (states_decimated: the ticks between them), and past 50 robots it summarises the formation"
-            " in a few entities. The robots' misses vary most from run to run, and the dashboard's 0.14 of a "
-            "core counts on a machine this full: 3.0 % without and 4.5 % with it here, 9.0 % and 7.6 %, 3.8 %"
-            " and 11.7 % in two other runs of this command the same hour (and 39 % and 60 %, 55 % and 49 % in"
-            " two while this shared machine ran slow: `host` at B = 100 took 11.2-16.4 µs per robot in runs "
-            "minutes apart, 11.4-11.7 µs around the run here); the README's command itself with --dashboard, "
-            "twice in the hour after: 21 % and 33 %, the robots' loops at a median 18.9 and 15.4 Hz, against "
-            "4.7 % without it in between. Before this round's view keys the dashboard took the robots' state "
-            "logs (8 MB/s: 1000 robots x 20 Hz x ~400 B) and ~0.2 of a core: 3.4 % without and 5.9 % "
-            "with it, 2.4-5.4 % and 17-24 % in three others."
+            " in a few entities. Here 1.25 % without and 1.74 % with it, the dashboard at 0.15 of a core and"
+            " 0.57 s behind mission time at the median. The README's command itself with --dashboard, twice"
+            " after it: 2.0 % and 3.0 % of the ticks missed, the robots' loops at a median 20.0 Hz, against"
+            " 1.2 % without it. The round before, when each host's Zenoh threads still routed every cell-key"
+            " state afresh (swarm/runtime/routes.py), this command gave 3.0 / 4.5 %, 9.0 / 7.6 % and 3.8 /"
+            " 11.7 % (without / with) and the README's command with the dashboard 21 % and 33 %."
             "\n\n" + table(d["points"], cols)
         )
         out.append(section("Dashboard with a thousand robots", "dashboard-large", body))
