@@ -26,8 +26,8 @@ Kind = Literal["put", "delete"]
 
 
 class Sample(NamedTuple):
-    """A received sample. A named tuple: one is made per sample drained, for half a frozen
-    dataclass's cost (1.0 -> 0.54 us here; a host of 125 robots drains ~4000 a second)."""
+    """A received sample. A named tuple: one is made per sample drained (a host of 125 robots
+    drains thousands a second), and a frozen dataclass costs about twice as much to make."""
 
     key: str
     payload: bytes

@@ -3,11 +3,11 @@
 Zenoh keeps a sample's route (which subscriptions and peers it goes to) only for a key it has a
 resource for. A state key heard through a wildcard subscription (a cell's
 `swarm/<f>/cell/<cx>/<cy>/agent/*/state`, every agent's `agent/*/state`, `agent/*/log`) has none,
-so each such sample is routed afresh by walking the key tree (`Resource::get_matches` under
-`route_data` in perf's profile of a host's Zenoh receive threads). Measured with plain zenoh-python
-on this machine, one peer putting 7500 states/s on 250 such keys to another subscribed to 144 cells:
-~20 us of the receiver's Zenoh threads per sample; with each concrete key declared by the receiver
-(`Session.declare_keyexpr`), ~1.7 us, as for a subscription to the concrete key itself.
+so each such sample is routed afresh by walking the key tree: `Resource::get_matches` and key
+intersections under `route_data` took ~70 % of a host's Zenoh receive threads in perf's profile
+(1000 robots in 8 hosts, cells). A key the receiving session has declared
+(`Session.declare_keyexpr`) has a resource, and its route is kept as for a subscription to the
+concrete key itself.
 
 So each wildcard subscription notes the new keys it hears (a set lookup per sample, on whichever
 thread takes the sample in), a thread of the session's declares them every SETTLE_S, and a key is
