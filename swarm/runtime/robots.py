@@ -335,9 +335,10 @@ class Robots:
         self.seq += len(self.ids)
 
     def hello(self) -> None:
-        """State at tick -1: ready for tick 0. Its log waits for room in the send queue: a host's
-        hellos go out in one burst (a state and a log per robot), and a realtime log publisher
-        drops what does not fit; the supervisor waits for every hello."""
+        """State at tick -1: ready for tick 0. Its log goes out with a blocking put, not on the
+        realtime log publisher just declared (which drops rather than wait): the supervisor waits
+        for every hello, and through those publishers a host's last robots' hellos, sent in one
+        burst with the others, were lost in 2 of 10 launches of 500 robots in 2 hosts."""
         self._publish(-1, 0.0, self.core.observe(0.0, self.plants.state))
         self.flush_log(block=True)
 

@@ -79,16 +79,19 @@ class ZenohBus:
         self._routes = RouteKeys(self.session.declare_keyexpr, self.session.undeclare)
         self._settler = Settler(self._routes)
 
-    def _track(self, entity: Any, heard: Heard | None = None) -> Handle:
+    def _closing(self, undeclare: Callable[[], None], heard: Heard | None) -> Callable[[], None]:
+        """Undeclare a subscription, then let the keys it heard go (no sample on them is on its way)."""
         if heard is None:
-            h = Handle(entity.undeclare)
-        else:
+            return undeclare
 
-            def close() -> None:
-                entity.undeclare()
-                self._routes.release(heard)  # after: no sample on the subscription's keys is on its way
+        def close() -> None:
+            undeclare()
+            self._routes.release(heard)
 
-            h = Handle(close)
+        return close
+
+    def _track(self, entity: Any, heard: Heard | None = None) -> Handle:
+        h = Handle(self._closing(entity.undeclare, heard))
         _forget_on_close(h, self._handles)
         return h
 
@@ -134,12 +137,7 @@ class ZenohBus:
                     hear(sample.key)
             return out
 
-        def close() -> None:
-            sub.undeclare()
-            if hear is not None:
-                self._routes.release(hear)  # after: no sample on the inbox's keys is on its way
-
-        box = Inbox(capacity, close, drain)
+        box = Inbox(capacity, self._closing(sub.undeclare, hear), drain)
         _forget_on_close(box, self._handles)
         return box
 
