@@ -156,13 +156,16 @@ def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Pat
             dropped_at = min(s.t for s in after if s.agent == a and 3 not in s.neighbours)
             assert dropped_at - t_kill <= 0.1 + 0.02, (a, dropped_at - t_kill)
 
+        # Agent 3 restarts where it was and rejoins; it starts at once, as the formation moves on
+        # without it (under load a process takes seconds to start: the longer it is away, the
+        # farther it has to catch up before the end).
+        f.start_agent(3, "--pose", ",".join(f"{v:.6f}" for v in last_pose), name="agent-3-again")
+
         # A second agent with a running id is refused with a clear message.
         dup = f.start_agent(2, name="duplicate-2")
         assert dup.wait(30) == 3
         assert "agent 2 is already running" in f.log("duplicate-2")
 
-        # Agent 3 restarts where it was and rejoins.
-        f.start_agent(3, "--pose", ",".join(f"{v:.6f}" for v in last_pose), name="agent-3-again")
         assert f.wait_supervisor(90) == 1, f.log("supervisor")  # degraded: agent 3 was lost for a while
         for name, proc in f.procs.items():
             if name not in ("agent-3", "duplicate-2", "supervisor"):
