@@ -95,7 +95,6 @@ class RouteKeys:
                 if heir is not None:
                     entry[1] = 1
                     heir.held.add(key)
-                    heir.keys.add(key)
                 else:
                     del self.declared[key]
                     self._undeclare(entry[0])
