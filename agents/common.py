@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any, Literal, get_args, get_origin
 import zenoh
 
 from swarm.exceptions import SwarmError
-from swarm.runtime.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, zenoh_config
+from swarm.runtime.bus.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, zenoh_config
 from swarm.settings import ENV_PREFIX, Settings, SettingsError, env_of, flag_of, resolve
 
 if TYPE_CHECKING:
-    from swarm.runtime.agent import AgentOptions
     from swarm.runtime.bus import Bus
+    from swarm.runtime.node.agent import AgentOptions
 
 #: argparse details of the fields that are not one plain value.
 _ARGPARSE: dict[str, dict[str, Any]] = {
@@ -208,7 +208,7 @@ def run_node(
 
 def agent_options(settings: Settings, ids: list[int]) -> AgentOptions:
     """The AgentOptions of robots `ids` from the settings."""
-    from swarm.runtime.agent import AgentOptions
+    from swarm.runtime.node.agent import AgentOptions
 
     if settings.pose is not None and len(ids) > 1:
         raise SwarmError(f"--pose ({env_of('pose')}) is one robot's start pose; this process runs {len(ids)}")
@@ -227,7 +227,7 @@ def agent_options(settings: Settings, ids: list[int]) -> AgentOptions:
 
 async def run_robots(bus: Bus, formation: str, ids: list[int], options: AgentOptions) -> None:
     """Robots `ids` until the supervisor (or SIGINT/SIGTERM) says stop."""
-    from swarm.runtime.agent import run_agents
+    from swarm.runtime.node.agent import run_agents
 
     stop = asyncio.Event()
     with stop_signals(stop.set):

@@ -26,7 +26,7 @@ import zenoh
 
 from agents.common import add_zenoh_options, pick, session_config, setup_logging, stop_signals
 from swarm.io.dashboard import Dashboard, RerunSink
-from swarm.runtime.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus, zenoh_config
 
 
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

@@ -10,7 +10,7 @@ import argparse
 from collections.abc import Sequence
 
 from agents.common import add_flags, add_zenoh_flags, agent_options, run_node, run_robots, zenoh_conf
-from swarm.runtime.zenoh_bus import ZenohBus
+from swarm.runtime.bus.zenoh_bus import ZenohBus
 from swarm.settings import Settings
 
 
@@ -31,7 +31,7 @@ async def node(settings: Settings) -> None:
 
 
 def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = None) -> int:
-    from swarm.runtime.agent import AgentRefused
+    from swarm.runtime.node.agent import AgentRefused
 
     args = args or build_parser().parse_args(argv)
     return run_node("swarm agent", args, node, {AgentRefused: (3, "refused: ")})

@@ -13,7 +13,7 @@ import threading
 from collections.abc import Sequence
 
 from agents.common import add_flags, add_zenoh_flags, as_swarm_error, one_line, settings_from, setup_logging, zenoh_conf
-from swarm.runtime.zenoh_bus import ZenohBus
+from swarm.runtime.bus.zenoh_bus import ZenohBus
 
 
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

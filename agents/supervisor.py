@@ -9,9 +9,9 @@ from pathlib import Path
 
 from agents.common import add_flags, add_zenoh_flags, prepare_out, run_node, stop_signals, zenoh_conf
 from swarm.exceptions import ScenarioError
-from swarm.runtime.formation import runtime_refusal
-from swarm.runtime.outcome import exit_code
-from swarm.runtime.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus
+from swarm.runtime.bus.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus
+from swarm.runtime.protocol.formation import runtime_refusal
+from swarm.runtime.recording.outcome import exit_code
 from swarm.settings import Settings
 
 log = logging.getLogger("swarm.supervisor")
@@ -26,7 +26,7 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
 
 
 async def node(settings: Settings) -> int:
-    from swarm.runtime.supervisor import Supervisor
+    from swarm.runtime.supervisor.supervisor import Supervisor
 
     s = settings.run_scenario()
     period = settings.period_s(s)
@@ -54,7 +54,7 @@ async def node(settings: Settings) -> int:
 
 
 def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = None) -> int:
-    from swarm.runtime.supervisor import SupervisorError
+    from swarm.runtime.supervisor.supervisor import SupervisorError
 
     args = args or build_parser().parse_args(argv)
     return run_node("swarm supervisor", args, node, {SupervisorError: (2, "")})

@@ -23,7 +23,7 @@ from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, Settings
 
 from swarm.core.laws import LawName
 from swarm.exceptions import ScenarioError, SwarmError
-from swarm.runtime.keys import check_formation
+from swarm.runtime.protocol.keys import check_formation
 from swarm.scenario import GENERATED, RangeGraph, Scenario, load_scenario, parse_graph_option
 from swarm.scenario.conditions import Violation, enforce
 from swarm.scenario.demo import lattice_demo, switching_demo

@@ -56,10 +56,10 @@ class LifecycleWatch:
     """The first arrival of each lifecycle event of one formation, on this process's monotonic clock."""
 
     def __init__(self, formation: str) -> None:
-        from swarm.runtime.keys import Keys
-        from swarm.runtime.launcher import free_port
-        from swarm.runtime.messages import LIFECYCLE, Decoder, Event
-        from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+        from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+        from swarm.runtime.launch.launcher import free_port
+        from swarm.runtime.protocol.keys import Keys
+        from swarm.runtime.protocol.messages import LIFECYCLE, Decoder, Event
 
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.arrivals: dict[str, float] = {}
@@ -69,7 +69,7 @@ class LifecycleWatch:
         self._bus.subscribe(Keys(formation).events, self._on_event)
 
     def _on_event(self, sample: Any) -> None:
-        from swarm.runtime.messages import Dropped
+        from swarm.runtime.protocol.messages import Dropped
 
         now = time.monotonic()  # stamped first: decoding is not part of the arrival
         try:
@@ -320,7 +320,7 @@ def ratio_lines(ratios: Sequence[dict[str, Any]]) -> str:
 
 def sample_state(**fields: Any) -> Any:
     """A realistic AgentState (every field set) for payload sizes and timings; fields override."""
-    from swarm.runtime.messages import AgentState
+    from swarm.runtime.protocol.messages import AgentState
 
     base: dict[str, Any] = dict(
         agent=7, seq=123456, tick=4321, t=86.42, x=1.234, y=-2.345, theta=0.5, e_x=0.01, e_y=-0.02,
@@ -333,6 +333,6 @@ def sample_state(**fields: Any) -> Any:
 
 def payload_size() -> int:
     """Bytes of one encoded AgentState: the payload of the raw baseline."""
-    from swarm.runtime.messages import encode
+    from swarm.runtime.protocol.messages import encode
 
     return len(encode(sample_state()))

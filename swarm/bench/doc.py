@@ -50,7 +50,7 @@ COMMANDS = {
 TARGET_LIMITS: dict[str, str] = {
     "agents per process": (
         "met in this run (0.64 %). The hosts and the supervisor fill most of the 2 cores. This round each "
-        "session declares the concrete keys its wildcard subscriptions hear (swarm/runtime/routes.py): "
+        "session declares the concrete keys its wildcard subscriptions hear (swarm/runtime/bus/routes.py): "
         "Zenoh had routed every cell-key state afresh by walking its key tree (perf: get_matches, key "
         "intersections, ~70 % of a host's receive threads). 8 hosts of 125 (`swarm launch demo-lattice "
         "-n 1000 --hosts 8 --cell 1.0`, 40 s): misses 10.9 -> 1.8 %; the README's 8-host command with the "
@@ -83,7 +83,7 @@ TARGET_LIMITS: dict[str, str] = {
         "Python beside Zenoh's threads); the raw ping-pong runs 2 otherwise idle processes. The ticks "
         "spread over the period (phases k/12) took p50 from 4.3-5.7 ms to 1.1 ms two rounds ago; agents' "
         "tokens out of agent/ to 0.94-1.01 ms (p99 4.3-6.4 ms) the round before; this round, with the "
-        "keys heard through the wildcard declared (swarm/runtime/routes.py), 0.57 ms and p99 3.4 ms in "
+        "keys heard through the wildcard declared (swarm/runtime/bus/routes.py), 0.57 ms and p99 3.4 ms in "
         "one run of this command"
     ),
     "lockstep thesis-6.4": (
@@ -128,13 +128,13 @@ LIMITS = """## What limits scale here
 - **Aligned ticks.** Nodes that all tick at the same t_k ask the 2 cores for a tick's CPU at once:
   the last node to get a core ends its tick late even when the average load would fit. `swarm
   launch` now releases its K robot processes at t_k + k/K of a period (`--phase`, the states still
-  those of t_k; `--aligned` for the old behaviour, `swarm/runtime/drivers.py`): a 250-robot host's
+  those of t_k; `--aligned` for the old behaviour, `swarm/runtime/node/drivers.py`): a 250-robot host's
   tick 21-23 -> 9.5-10 ms at the median, the latency at N = 12 p50 4.3-5.7 -> 1.1 ms. The raw
   baseline keeps aligned phases (`swarm bench baseline --phase spread` spreads its agents too).
 - **Lockstep** has no barrier through the supervisor any more (it grants windows of 256 ticks and
   records from the agents' logs): a tick's wall time is the chain of neighbours' ticks, each a
   wake-up of its process for the states it waits on.
-- **Zenoh's callbacks** run on Zenoh's own threads (`indirect=False`, swarm/runtime/zenoh_bus.py):
+- **Zenoh's callbacks** run on Zenoh's own threads (`indirect=False`, swarm/runtime/bus/zenoh_bus.py):
   with zenoh-python's default, a Python thread per subscription, every local put handed the GIL
   to a woken thread and waited to get it back (half of one host's lockstep tick).
 
@@ -440,7 +440,7 @@ def render(results: Path) -> str:
             " 0.57 s behind mission time at the median. The README's command itself with --dashboard, twice"
             " after it: 2.0 % and 3.0 % of the ticks missed, the robots' loops at a median 20.0 Hz, against"
             " 1.2 % without it. The round before, when each host's Zenoh threads still routed every cell-key"
-            " state afresh (swarm/runtime/routes.py), this command gave 3.0 / 4.5 %, 9.0 / 7.6 % and 3.8 /"
+            " state afresh (swarm/runtime/bus/routes.py), this command gave 3.0 / 4.5 %, 9.0 / 7.6 % and 3.8 /"
             " 11.7 % (without / with) and the README's command with the dashboard 21 % and 33 %."
             "\n\n" + table(d["points"], cols)
         )

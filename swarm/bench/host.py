@@ -2,7 +2,7 @@
 
 swarm bench host [--batch 1 10 100 300] [--ticks 40] [--json FILE]
 
-B robots of the lattice demo in one node (swarm/runtime/robots.py) over the in-memory bus, on a
+B robots of the lattice demo in one node (swarm/runtime/node/robots.py) over the in-memory bus, on a
 fake clock: each tick takes in the B states published at the previous tick (through the bus, as
 a host's robots hear each other), chooses every robot's neighbours at once, runs the core, and
 publishes B states. What Zenoh adds (its threads, the sockets) is not in this figure; what the
@@ -22,18 +22,18 @@ from swarm.bench.common import machine, write
 
 
 def host_tick(b: int, ticks: int, period_s: float = 0.05) -> dict[str, Any]:
-    from swarm.runtime.agent import AgentOptions
     from swarm.runtime.bus import MemoryNetwork
-    from swarm.runtime.clock import FakeClock, MissionClock
-    from swarm.runtime.formation import FormationView
-    from swarm.runtime.inbound import Inbound
-    from swarm.runtime.keys import Keys
-    from swarm.runtime.peers import PeerTable
-    from swarm.runtime.robots import Robots
+    from swarm.runtime.clock import VirtualClock, MissionClock
+    from swarm.runtime.node.agent import AgentOptions
+    from swarm.runtime.node.peers import PeerTable
+    from swarm.runtime.node.robots import Robots
+    from swarm.runtime.protocol.formation import FormationView
+    from swarm.runtime.protocol.inbound import Inbound
+    from swarm.runtime.protocol.keys import Keys
     from swarm.scenario.demo import lattice_demo
 
     s = lattice_demo(n=max(b, 2))
-    clock = FakeClock(10.0)
+    clock = VirtualClock(10.0)
     mission = MissionClock(clock.now)
     mission.set_origin(0.0)
     peers = PeerTable()

@@ -66,7 +66,7 @@ def batch(n: int, b: int, repeat: int) -> dict[str, Any]:
 
 
 def decode_one_state_us(repeat: int) -> float:
-    from swarm.runtime.messages import AgentState, Decoder, encode
+    from swarm.runtime.protocol.messages import AgentState, Decoder, encode
 
     dec, payload = Decoder(AgentState), encode(sample_state())
     return round(_us(lambda: dec.decode(payload), repeat), 2)

@@ -12,7 +12,7 @@ from typing import Any
 from agents.common import add_flags, add_zenoh_flags, prepare_out, settings_from, zenoh_conf
 from swarm.cli.offline import table
 from swarm.exceptions import ScenarioError, SwarmError
-from swarm.runtime.formation import runtime_refusal
+from swarm.runtime.protocol.formation import runtime_refusal
 from swarm.settings import Settings, flag_of
 
 #: Settings a launch hands on to its children when they were set (by a flag or SWARM_*), since the
@@ -50,9 +50,9 @@ def clear_run(out: Path) -> list[str]:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from swarm.runtime.launcher import launch
-    from swarm.runtime.plan import Plan
-    from swarm.runtime.resources import check_resources
+    from swarm.runtime.launch.launcher import launch
+    from swarm.runtime.launch.plan import Plan
+    from swarm.runtime.launch.resources import check_resources
 
     settings = settings_from(args)
     s = settings.run_scenario()
@@ -123,8 +123,8 @@ def outcome_line(summary: dict[str, Any]) -> str:
 
 
 def cmd_perturb(args: argparse.Namespace) -> int:
-    from swarm.runtime.supervisor import request_perturbation
-    from swarm.runtime.zenoh_bus import ZenohBus
+    from swarm.runtime.bus.zenoh_bus import ZenohBus
+    from swarm.runtime.supervisor.supervisor import request_perturbation
 
     settings = settings_from(args)
     missing = [flag_of(n) for n in ("agent", "dx", "dy") if getattr(settings, n) is None]
@@ -145,8 +145,8 @@ def cmd_perturb(args: argparse.Namespace) -> int:
 
 
 def cmd_retune(args: argparse.Namespace) -> int:
-    from swarm.runtime.keys import Keys
-    from swarm.runtime.zenoh_bus import ZenohBus
+    from swarm.runtime.bus.zenoh_bus import ZenohBus
+    from swarm.runtime.protocol.keys import Keys
 
     settings = settings_from(args)
     s, formation = settings.base_scenario, settings.formation

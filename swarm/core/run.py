@@ -20,7 +20,7 @@ _PAIR_BUDGET = 2_000_000
 class AdjacencySeries(Protocol):
     """A run's adjacency, (T, N, N) bool, as its readers use it: one sample or a run of samples
     at a time, and the entries of each sample counted (edge_counts). A dense (T, N, N) array is
-    one; so is swarm.runtime.listings.SparseAdjacency, which holds each sample's true entries and
+    one; so is swarm.runtime.recording.listings.SparseAdjacency, which holds each sample's true entries and
     builds the arrays asked for (a thousand robots' 900 samples would be 900 MB dense).
     """
 

@@ -1,4 +1,6 @@
-"""The distributed runtime: keys, messages, transport, clocks and the agent/supervisor loops.
+"""The distributed runtime, one subpackage per room: bus (transport), protocol (the wire and its
+admission), node (the agent), supervisor, recording, launch; clock.py is the one clock every wait
+goes through, heap.py the nodes' garbage-collector settings.
 
-Control laws stay in swarm.core.laws; this package only moves data and keeps time.
+Control laws stay in swarm.core; this package only moves data and keeps time.
 """

@@ -1,8 +1,13 @@
-"""Local time (real or fake) and mission time from the supervisor's clock messages.
+"""The one clock of the runtime: every wait of the agent node, the supervisor and the drivers goes
+through a LocalClock, and mission time is derived from it.
 
-LocalClock is what timing drivers sleep on: RealClock is the host's monotonic clock and asyncio;
-FakeClock jumps straight to each deadline (like trio's MockClock with autojump), so deadline
-misses, stalls and neighbour ageing run instantly and deterministically in tests.
+LocalClock: `now()` (seconds on a monotonic clock of this host), and the waits built on the event
+loop whose time it is: `sleep_until`, `wait` (an event, with a timeout) and `call_later`.
+RealClock is the host's monotonic clock, the one asyncio's default loop keeps. VirtualClock is
+time that moves only when told (`advance`: a stall or work) or, when it runs the event loop
+itself (`VirtualClock.run`), whenever every task waits: the loop then jumps straight to the next
+timer, like trio's MockClock with autojump. Over the in-memory bus a whole formation runs on it,
+instantly and deterministically (a 60-s realtime mission in well under a second of wall time).
 
 MissionClock: mission time on this host's local clock.
 
@@ -14,41 +19,77 @@ with skewed clocks still agree on mission time.
 from __future__ import annotations
 
 import asyncio
+import selectors
 import time
 from collections import deque
-from collections.abc import Callable
-from typing import Protocol
+from collections.abc import Callable, Coroutine
+from typing import Any, Protocol, TypeVar
+
+T = TypeVar("T")
+
+
+class Timer(Protocol):
+    def cancel(self) -> None: ...
 
 
 class LocalClock(Protocol):
     def now(self) -> float:
-        """Seconds on a monotonic clock of this host."""
+        """Seconds on a monotonic clock of this host (callable from any thread)."""
         ...
 
     async def sleep_until(self, t: float, wake: asyncio.Event | None = None) -> None:
         """Return at local time t, or earlier once `wake` is set."""
         ...
 
+    async def wait(self, event: asyncio.Event, timeout_s: float | None) -> bool:
+        """Wait for `event` at most timeout_s (None: for ever); whether it was set."""
+        ...
 
-class RealClock:
+    def call_later(self, delay_s: float, fn: Callable[..., object], *args: object) -> Timer:
+        """Call fn(*args) on the running loop after delay_s."""
+        ...
+
+
+class _LoopWaits:
+    """Waits on the running event loop, whose time must be this clock's now()."""
+
     def now(self) -> float:
-        return time.monotonic()
+        raise NotImplementedError
 
     async def sleep_until(self, t: float, wake: asyncio.Event | None = None) -> None:
-        delay = t - time.monotonic()
+        delay = t - self.now()
         if delay <= 0:
             await asyncio.sleep(0)
         elif wake is None:
             await asyncio.sleep(delay)
         else:
-            try:
-                await asyncio.wait_for(wake.wait(), timeout=delay)
-            except TimeoutError:
-                pass
+            await self.wait(wake, delay)
+
+    async def wait(self, event: asyncio.Event, timeout_s: float | None) -> bool:
+        if event.is_set():
+            return True
+        if timeout_s is None:
+            await event.wait()
+            return True
+        try:
+            await asyncio.wait_for(event.wait(), timeout=max(0.0, timeout_s))
+        except TimeoutError:
+            return event.is_set()
+        return True
+
+    def call_later(self, delay_s: float, fn: Callable[..., object], *args: object) -> Timer:
+        return asyncio.get_running_loop().call_later(delay_s, fn, *args)
 
 
-class FakeClock:
-    """Time that moves only when told: sleeping jumps to the deadline, advance() is a stall or work."""
+class RealClock(_LoopWaits):
+    """The host's monotonic clock (asyncio's default loop keeps the same one)."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+
+class VirtualClock(_LoopWaits):
+    """Time that moves only when told (advance) or, in the loop of run(), when every task waits."""
 
     def __init__(self, start: float = 0.0) -> None:
         self.t = start
@@ -57,12 +98,48 @@ class FakeClock:
         return self.t
 
     def advance(self, seconds: float) -> None:
+        """Time passes at once (a stall, or work that takes this long)."""
         self.t += seconds
 
-    async def sleep_until(self, t: float, wake: asyncio.Event | None = None) -> None:
-        if wake is None or not wake.is_set():
-            self.t = max(self.t, t)
-        await asyncio.sleep(0)
+    def run(self, main: Coroutine[Any, Any, T]) -> T:
+        """Run `main` to completion on an event loop whose time is this clock and jumps to the next
+        timer whenever nothing is ready. Everything must run on that loop: a thread's work (a real
+        network, a thread pool) does not hold virtual time back."""
+        loop = _VirtualTimeLoop(self)
+        try:
+            return loop.run_until_complete(main)
+        finally:
+            try:
+                loop.run_until_complete(loop.shutdown_asyncgens())
+            finally:
+                loop.close()
+
+
+class _JumpingSelector(selectors.DefaultSelector):
+    """The selector of a virtual-time loop: I/O ready now is served; otherwise, instead of blocking
+    until the next timer, the clock jumps to it."""
+
+    clock: VirtualClock
+
+    def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
+        ready = super().select(0)
+        if ready or timeout == 0:
+            return ready
+        if timeout is None:  # no timer at all: only another thread can wake us
+            return super().select(None)
+        self.clock.t += timeout
+        return []
+
+
+class _VirtualTimeLoop(asyncio.SelectorEventLoop):
+    def __init__(self, clock: VirtualClock) -> None:
+        selector = _JumpingSelector()
+        selector.clock = clock
+        self._virtual_clock = clock
+        super().__init__(selector)
+
+    def time(self) -> float:
+        return self._virtual_clock.t
 
 
 class MissionClock:

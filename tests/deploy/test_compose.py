@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from swarm.runtime.messages import Decoder, Metrics
-from swarm.runtime.zenoh_bus import zenoh_config
+from swarm.runtime.bus.zenoh_bus import zenoh_config
+from swarm.runtime.protocol.messages import Decoder, Metrics
 
 REPO = Path(__file__).resolve().parents[2]
 COMPOSE = str(REPO / "deploy" / "docker-compose.yml")

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from swarm.io.results import read_trajectory_csv
-from swarm.runtime.robots import LOG_REALTIME_S
+from swarm.runtime.protocol.cadence import LOG_REALTIME_S
 
 from .netns import NamespaceNet, available
 

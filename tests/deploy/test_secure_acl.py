@@ -49,7 +49,7 @@ pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}"
 def _session(config: str, endpoint: str) -> Any:
     import zenoh
 
-    from swarm.runtime.zenoh_bus import zenoh_config
+    from swarm.runtime.bus.zenoh_bus import zenoh_config
 
     return zenoh.open(zenoh_config(config, [endpoint]))
 
@@ -60,8 +60,8 @@ def _print(tag: str, payload: object = None) -> None:
 
 def attack(config: str, endpoint: str, formation: str, seconds: float) -> int:
     """Agent 3's certificate trying to serve and put what only the supervisor may."""
-    from swarm.runtime.keys import Keys
-    from swarm.runtime.messages import (
+    from swarm.runtime.protocol.keys import Keys
+    from swarm.runtime.protocol.messages import (
         AgentState,
         Clock,
         Control,
@@ -148,8 +148,8 @@ def attack(config: str, endpoint: str, formation: str, seconds: float) -> int:
 
 def observe(config: str, endpoint: str, formation: str, seconds: float) -> int:
     """The operator's view: what answers its queries, and whether any forged sample arrives."""
-    from swarm.runtime.keys import Keys
-    from swarm.runtime.messages import (
+    from swarm.runtime.protocol.keys import Keys
+    from swarm.runtime.protocol.messages import (
         AgentState,
         Clock,
         Control,

@@ -44,8 +44,9 @@ from typing import Any
 import msgspec
 import zenoh
 
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import (
+from swarm.runtime.bus.zenoh_bus import zenoh_config
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
     AgentState,
     Clock,
     Control,
@@ -59,7 +60,6 @@ from swarm.runtime.messages import (
     Tick,
     encode,
 )
-from swarm.runtime.zenoh_bus import zenoh_config
 
 
 def legacy(endpoint: str, formation: str, count: int) -> None:

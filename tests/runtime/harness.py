@@ -1,6 +1,6 @@
 """Real processes over real Zenoh sessions on 127.0.0.1, for the integration tests.
 
-`Lifecycle` hears a formation's lifecycle events (swarm.runtime.messages.LIFECYCLE): subscribe
+`Lifecycle` hears a formation's lifecycle events (swarm.runtime.protocol.messages.LIFECYCLE): subscribe
 first, then start what publishes them; tests wait on those events, not on log text. Run as
 `python -m tests.runtime.harness KIND [--connect EP] [--zenoh-config F] [--formation F]` it waits
 for one event and exits 0 (1 on timeout), for tests whose processes live in other namespaces.
@@ -22,11 +22,11 @@ import numpy as np
 import zenoh
 
 from swarm.io.results import read_trajectory_csv
-from swarm.runtime.keys import Keys
-from swarm.runtime.launcher import free_port
-from swarm.runtime.messages import AgentState, Decoder, Event
-from swarm.runtime.status import Watch
-from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.launch.launcher import free_port
+from swarm.runtime.launch.status import Watch
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Decoder, Event
 
 PY = sys.executable
 #: What the supervisor logged before it published lifecycle events; the fallback of `Lifecycle.wait`.
@@ -200,7 +200,7 @@ def child_processes(pid: int) -> dict[int, list[str]]:
 
 def recorded_states(run_dir: Path) -> list[AgentState]:
     """Every state the supervisor recorded, as it arrived, from the run's stream (all segments)."""
-    from swarm.runtime.stream import read_frames, segment_paths
+    from swarm.runtime.recording.stream import read_frames, segment_paths
 
     decoder = Decoder(AgentState)
     states = []

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import Decoder, Dropped, Event
-from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import Decoder, Dropped, Event
 
 from .harness import PY, Formation, run_swarm
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import psutil  # type: ignore[import-untyped]  # a dependency of rerun-sdk; no stubs installed
 
-from swarm.runtime.launcher import free_port
+from swarm.runtime.launch.launcher import free_port
 
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable

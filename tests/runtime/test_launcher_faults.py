@@ -104,7 +104,7 @@ def _launch_and_kill_the_supervisor(out: Path, mode: str, duration_s: float) -> 
 
 
 def test_kill_9_of_a_realtime_supervisor_restarts_it_and_it_adopts_the_formation(tmp_path: Path) -> None:
-    from swarm.runtime.outcome import exit_code
+    from swarm.runtime.recording.outcome import exit_code
 
     out = tmp_path / "run"
     code, said = _launch_and_kill_the_supervisor(out, "realtime", DURATION_S)

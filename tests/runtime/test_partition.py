@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.runtime.cells import cell_of, cells_around
-from swarm.runtime.keys import Keys
+from swarm.runtime.node.cells import cell_of, cells_around
+from swarm.runtime.protocol.keys import Keys
 from swarm.scenario.demo import lattice_demo
 from swarm.sim import simulate
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.runtime.messages import AgentState, Decoder
+from swarm.runtime.protocol.messages import AgentState, Decoder
 from swarm.sim.validation import run_against_simulation
 
 from .harness import PY, Formation, run_swarm, swarm_cmd, trajectory_arrays

@@ -1,4 +1,4 @@
-"""Route keys over real Zenoh sessions (swarm/runtime/routes.py): with the keys a wildcard
+"""Route keys over real Zenoh sessions (swarm/runtime/bus/routes.py): with the keys a wildcard
 subscription hears declared by the receiving session, every sample still arrives, in order, at
 an inbox and at a callback subscription, at one declared later, and at one left open when another
 closes; closing undeclares them."""
@@ -10,8 +10,8 @@ import time
 from collections.abc import Callable
 
 from swarm.runtime.bus import Sample
-from swarm.runtime.launcher import free_port
-from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.launch.launcher import free_port
 
 KEYS = [f"swarm/rk/cell/{c}/0/agent/{i}/state" for c in range(3) for i in range(1, 5)]
 WILD = "swarm/rk/cell/*/0/agent/*/state"

@@ -24,11 +24,11 @@ import pytest
 
 from swarm.io.results import read_trajectory_csv
 from swarm.runtime.bus import Sample
-from swarm.runtime.keys import Keys
-from swarm.runtime.launcher import free_port
-from swarm.runtime.messages import AgentState, Decoder, Dropped, Event
-from swarm.runtime.stream import last_run
-from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.launch.launcher import free_port
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Decoder, Dropped, Event
+from swarm.runtime.recording.stream import last_run
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
 
@@ -40,7 +40,7 @@ DURATION_S = 20.0
 KILL_AT_S = 3.0  # mission time at which the supervisor is killed
 GRACE_S = 2.0  # the agents' supervisor grace period (SWARM_SUPERVISOR_GRACE)
 ORPHAN_S = 30.0  # then they wait this long for a new supervisor (SWARM_ORPHAN_TIMEOUT)
-FLUSH_S = 0.5  # the supervisor's stream flush interval (swarm.runtime.stream.FLUSH_S)
+FLUSH_S = 0.5  # the supervisor's stream flush interval (swarm.runtime.recording.stream.FLUSH_S)
 
 
 class Listen:
@@ -109,10 +109,10 @@ def supervisor_cmd(f: Formation) -> list[str]:
 
 
 def recover_out(out: Path) -> tuple[str, dict[str, Any]]:
-    """`swarm recover OUT` if the CLI has it, else swarm.runtime.recovery.recover in this process."""
+    """`swarm recover OUT` if the CLI has it, else swarm.runtime.recording.recovery.recover in this process."""
     p = subprocess.run(swarm_cmd("recover", str(out)), capture_output=True, text=True, timeout=60)
     if p.returncode == 2 and "invalid choice" in p.stderr:
-        from swarm.runtime.recovery import recover
+        from swarm.runtime.recording.recovery import recover
 
         return "in-process (no `swarm recover` yet)", recover(out)
     assert p.returncode in (0, 2) and (out / "summary.json").exists(), p.stdout + p.stderr  # 2: "aborted"

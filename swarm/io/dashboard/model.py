@@ -19,7 +19,7 @@ import numpy as np
 
 from swarm.core.geometry import FloatArray
 from swarm.core.reference import centre_state
-from swarm.runtime.messages import AgentState, Event, Metrics, Reference
+from swarm.runtime.protocol.messages import AgentState, Event, Metrics, Reference
 from swarm.scenario import Scenario
 
 #: Past this many robots the dashboard summarises the formation instead of drawing each robot's own

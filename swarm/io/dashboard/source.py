@@ -16,9 +16,19 @@ from typing import Any
 from swarm.io.dashboard.model import FormationModel
 from swarm.runtime.bus import Bus, Handle, Inbox, Sample
 from swarm.runtime.clock import MissionClock
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Dropped, Event, Metrics, Reference, encode
-from swarm.runtime.robots import VIEW_BUDGET_HZ, view_stride
+from swarm.runtime.protocol.cadence import VIEW_BUDGET_HZ, view_stride
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
+    AgentState,
+    Clock,
+    Control,
+    Decoder,
+    Dropped,
+    Event,
+    Metrics,
+    Reference,
+    encode,
+)
 
 log = logging.getLogger("swarm.io.dashboard")
 
@@ -146,7 +156,7 @@ class BusSource:
 
     def _choose_intake(self) -> None:
         """After a reference: every state from the state keys, or (past VIEW_BUDGET_HZ states a
-        second, swarm/runtime/robots.py) every n-th state of each robot from its view key. The
+        second, swarm/runtime/node/robots.py) every n-th state of each robot from its view key. The
         subscription changes with it: a thousand robots' states at 20 Hz kept this process, and the
         hosts sending them, short of CPU."""
         m = self.model

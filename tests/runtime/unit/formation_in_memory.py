@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from swarm.io.results import read_trajectory_csv
-from swarm.runtime.agent import AgentNode, AgentOptions, run_agents
 from swarm.runtime.bus import MemoryBus, MemoryNetwork
-from swarm.runtime.supervisor import Supervisor
+from swarm.runtime.node.agent import AgentNode, AgentOptions, run_agents
+from swarm.runtime.supervisor.supervisor import Supervisor
 from swarm.scenario import Scenario
 
 Attack = Callable[[MemoryBus, Supervisor], Awaitable[None]]

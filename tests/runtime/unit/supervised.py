@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Query, Sample
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import (
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
     AgentState,
     Clock,
     Control,
@@ -22,7 +22,7 @@ from swarm.runtime.messages import (
     Tick,
     encode,
 )
-from swarm.runtime.supervisor import Supervisor
+from swarm.runtime.supervisor.supervisor import Supervisor
 from swarm.scenario import Scenario, load_scenario
 
 T = TypeVar("T")

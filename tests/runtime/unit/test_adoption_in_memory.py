@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from swarm.io.results import read_trajectory_csv
-from swarm.runtime.agent import AgentNode, AgentOptions, run_agents
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Sample
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Decoder, Event
-from swarm.runtime.recovery import recover
-from swarm.runtime.robots import LOG_REALTIME_S
-from swarm.runtime.supervisor import Supervisor
+from swarm.runtime.node.agent import AgentNode, AgentOptions, run_agents
+from swarm.runtime.protocol.cadence import LOG_REALTIME_S
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Decoder, Event
+from swarm.runtime.recording.recovery import recover
+from swarm.runtime.supervisor.supervisor import Supervisor
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
 

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from swarm.runtime.agent import AgentNode, AgentOptions
 from swarm.runtime.bus import MemoryNetwork, Sample
-from swarm.runtime.clock import FakeClock
-from swarm.runtime.messages import Clock, Decoder, Event, encode
+from swarm.runtime.clock import VirtualClock
+from swarm.runtime.node.agent import AgentNode, AgentOptions
+from swarm.runtime.protocol.messages import Clock, Decoder, Event, encode
 
 
-def node_halted_by_a_lost_supervisor() -> tuple[AgentNode, FakeClock, list[Event]]:
+def node_halted_by_a_lost_supervisor() -> tuple[AgentNode, VirtualClock, list[Event]]:
     net = MemoryNetwork()
-    clock = FakeClock(100.0)
+    clock = VirtualClock(100.0)
     node = AgentNode(net.session(), "resume", [1], AgentOptions(supervisor_grace_s=0.5), clock)
     events: list[Event] = []
     dec = Decoder(Event)

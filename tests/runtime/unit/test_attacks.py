@@ -15,9 +15,19 @@ from typing import Any
 import pytest
 
 from swarm.runtime.bus import MemoryBus
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Perturb, PerturbAck, Reference, Tick, encode
-from swarm.runtime.supervisor import Supervisor, request_perturbation
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
+    AgentState,
+    Clock,
+    Control,
+    Decoder,
+    Perturb,
+    PerturbAck,
+    Reference,
+    Tick,
+    encode,
+)
+from swarm.runtime.supervisor.supervisor import Supervisor, request_perturbation
 from swarm.scenario import load_scenario
 
 from .formation_in_memory import run_in_memory

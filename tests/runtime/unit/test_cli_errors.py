@@ -14,10 +14,10 @@ from typing import Any
 import pytest
 
 from swarm.cli import main
-from swarm.runtime import launcher, resources
-from swarm.runtime.launcher import LaunchResult
-from swarm.runtime.plan import Plan
-from swarm.runtime.resources import ResourceError, check_resources, estimate
+from swarm.runtime.launch import launcher, resources
+from swarm.runtime.launch.launcher import LaunchResult
+from swarm.runtime.launch.plan import Plan
+from swarm.runtime.launch.resources import ResourceError, check_resources, estimate
 from swarm.scenario import load_scenario
 from swarm.scenario.demo import switching_demo
 
@@ -180,7 +180,7 @@ def test_a_phase_outside_zero_to_one_is_refused(value: str) -> None:
 
 
 def phases(plan: Plan) -> dict[str, float]:
-    from swarm.runtime.plan import commands
+    from swarm.runtime.launch.plan import commands
 
     out = {}
     for name, cmd in commands(plan, "tcp/127.0.0.1:1", "tcp/127.0.0.1:2").items():
@@ -331,8 +331,8 @@ def test_exit_code_follows_the_summary() -> None:
 def test_status_table_marks_restarted_robots() -> None:
     from rich.console import Console
 
-    from swarm.runtime.messages import Metrics
-    from swarm.runtime.status import robot_summary, robot_table
+    from swarm.runtime.launch.status import robot_summary, robot_table
+    from swarm.runtime.protocol.messages import Metrics
 
     m = Metrics(
         t=1.0, tick=50, alive=[1, 3], I=0.0, V=0.0, components=1, edges=[], e_norm={"1": 0.1, "2": 0.2, "3": 0.3},

@@ -29,8 +29,8 @@ from swarm.io.dashboard import (
 from swarm.io.dashboard.blueprint import SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RGB
 from swarm.io.dashboard.model import PER_ROBOT_MAX, SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
 from swarm.runtime.bus import MemoryNetwork
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import (
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
     AgentState,
     Control,
     Decoder,
@@ -352,7 +352,7 @@ def test_sink_indexes_ticks_in_lockstep_only(tmp_path: Path) -> None:
 
 
 def test_the_budget_gives_every_state_in_lockstep_and_small_formations_and_a_stride_past_it() -> None:
-    from swarm.runtime.robots import VIEW_BUDGET_HZ, view_stride
+    from swarm.runtime.protocol.cadence import VIEW_BUDGET_HZ, view_stride
 
     assert view_stride(1000, 0.05, "lockstep") == 1
     assert view_stride(12, 0.02, "realtime") == 1
@@ -367,9 +367,9 @@ def test_past_its_budget_the_source_draws_the_robots_view_states_and_says_so(
     """Realtime, robots x rate above VIEW_BUDGET_HZ: no subscription to the states any more; each
     robot's view key gives its every n-th state, none twice, from its own robot only; the ticks in
     between are counted and the recording's log says so. A lockstep reference brings the states back."""
-    import swarm.runtime.robots as robots
+    import swarm.runtime.protocol.cadence as cadence
 
-    monkeypatch.setattr(robots, "VIEW_BUDGET_HZ", 500.0)  # 3 robots at 500 Hz: every 3rd state
+    monkeypatch.setattr(cadence, "VIEW_BUDGET_HZ", 500.0)  # 3 robots at 500 Hz: every 3rd state
     net = MemoryNetwork()
     other = net.session()
     model = FormationModel()

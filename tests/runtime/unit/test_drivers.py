@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import asyncio
 
-from swarm.runtime.clock import FakeClock, MissionClock
-from swarm.runtime.drivers import RealtimeDriver
+from swarm.runtime.clock import MissionClock, VirtualClock
+from swarm.runtime.node.drivers import RealtimeDriver
 
 
 def run_driver(
     work: dict[int, float], period: float = 0.1, last: int = 12, phase: float = 0.0, released: list[float] | None = None
 ) -> tuple[list[int], list[float], int]:
-    clock = FakeClock(start=100.0)
+    clock = VirtualClock(start=100.0)
     mission = MissionClock(clock.now)
     mission.set_origin(0.0)
     ticks: list[int] = []
@@ -28,7 +28,7 @@ def run_driver(
             stop.set()
 
     driver = RealtimeDriver(clock, mission, lambda: period, step, held.append, phase)
-    asyncio.run(driver.run(stop))
+    clock.run(driver.run(stop))
     return ticks, held, driver.misses
 
 
@@ -53,7 +53,7 @@ def test_a_tick_overrunning_less_than_a_period_is_one_miss_and_no_skip() -> None
 
 
 def test_the_first_tick_is_the_next_one_on_the_grid() -> None:
-    clock = FakeClock(start=5.0)
+    clock = VirtualClock(start=5.0)
     mission = MissionClock(clock.now)
     mission.set_origin(2.34)  # mission time 2.34 s now
     driver = RealtimeDriver(clock, mission, lambda: 0.1, lambda k, t: None, lambda s: None)
@@ -78,7 +78,7 @@ def test_with_a_phase_the_deadline_is_a_period_after_the_release() -> None:
 
 
 def test_with_a_phase_the_first_tick_is_the_next_release() -> None:
-    clock = FakeClock(start=5.0)
+    clock = VirtualClock(start=5.0)
     mission = MissionClock(clock.now)
     mission.set_origin(2.34)  # tick 23 is released at 2.30 + 0.075 = 2.375 s: still ahead
     assert RealtimeDriver(clock, mission, lambda: 0.1, lambda k, t: None, lambda s: None, 0.75).first_tick() == 23

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import pytest
 
-from swarm.runtime.handoff import Handoff
+from swarm.runtime.bus.handoff import Handoff
 
 
 class Soon:

@@ -59,8 +59,8 @@ def test_forged_ticks_neither_deadlock_nor_change_a_lockstep_run(tmp_path: Path)
     and still equals the discrete simulation."""
     import asyncio
 
-    from swarm.runtime.keys import Keys
-    from swarm.runtime.messages import Decoder, Reference, Tick, encode
+    from swarm.runtime.protocol.keys import Keys
+    from swarm.runtime.protocol.messages import Decoder, Reference, Tick, encode
 
     s = load_scenario("thesis-4.3.1").replace(duration_s=0.2)
     keys = Keys(s.formation)

@@ -16,7 +16,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from swarm.bench.common import sample_state
-from swarm.runtime.messages import (
+from swarm.runtime.protocol.messages import (
     SCHEMA,
     AgentState,
     Clock,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from swarm.exceptions import ConditionError, ScenarioError
-from swarm.runtime.messages import AgentState, Perturb, Tick
-from swarm.runtime.mission import (
+from swarm.runtime.protocol.messages import AgentState, Perturb, Tick
+from swarm.runtime.supervisor.mission import (
     PERTURB_LEAD_S,
     Mission,
     PlannedPerturbation,

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm.runtime.agent import AgentOptions
 from swarm.runtime.bus import MemoryNetwork
-from swarm.runtime.clock import FakeClock, MissionClock
-from swarm.runtime.formation import FormationView
-from swarm.runtime.inbound import Inbound
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, encode
-from swarm.runtime.peers import FORGET_AFTER, PeerTable, mutual_candidates
-from swarm.runtime.robots import Robots
+from swarm.runtime.clock import VirtualClock, MissionClock
+from swarm.runtime.node.agent import AgentOptions
+from swarm.runtime.node.peers import FORGET_AFTER, PeerTable, mutual_candidates
+from swarm.runtime.node.robots import Robots
+from swarm.runtime.protocol.formation import FormationView
+from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, encode
 from swarm.scenario.demo import switching_demo
 
 MAX_AGE = 0.25
@@ -58,9 +58,9 @@ def test_mutual_candidates_need_both_ends() -> None:
     assert mutual_candidates(1, {2, 3}, fresh) == {2}
 
 
-def robots_on_fake_clock(ids: list[int]) -> tuple[Robots, FakeClock]:
+def robots_on_fake_clock(ids: list[int]) -> tuple[Robots, VirtualClock]:
     s = switching_demo(n=6)
-    clock = FakeClock(10.0)
+    clock = VirtualClock(10.0)
     mission = MissionClock(clock.now)
     mission.set_origin(0.0)
     view = FormationView(s, 1, 0.02, "realtime")
@@ -100,8 +100,8 @@ def test_the_batched_realtime_choice_equals_the_per_robot_rule(
     dense_pairs: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """All B robots at once (pairs) choose exactly what each robot alone would (sets)."""
-    from swarm.runtime import peers
-    from swarm.runtime.peers import Heard, in_range, realtime_choice, slots
+    from swarm.runtime.node import peers
+    from swarm.runtime.node.peers import Heard, in_range, realtime_choice, slots
 
     monkeypatch.setattr(peers, "DENSE_PAIRS", dense_pairs)
     rng = np.random.default_rng(3)
@@ -148,7 +148,7 @@ def test_the_batched_realtime_choice_equals_the_per_robot_rule(
 def test_the_supervisors_roster_makes_peers_live_unless_their_token_was_seen_going() -> None:
     """Lockstep: a peer's token may reach a node after tick 0 started; the Tick's roster counts it
     live (so tick 0 waits for its state), but never brings back one whose token this node saw go."""
-    from swarm.runtime.peers import PeerTable
+    from swarm.runtime.node.peers import PeerTable
 
     peers = PeerTable()
     peers.joined(2)

@@ -1,15 +1,15 @@
 """Lockstep, partitioned keys: the robots a node's B robots wait for, all at once, equal the
-per-robot rule (swarm/runtime/reach.py) on random peer tables."""
+per-robot rule (swarm/runtime/node/reach.py) on random peer tables."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from swarm.runtime.formation import FormationView
-from swarm.runtime.messages import AgentState
-from swarm.runtime.peers import PeerTable
-from swarm.runtime.reach import lockstep_required, required_in_cells
+from swarm.runtime.node.peers import PeerTable
+from swarm.runtime.node.reach import lockstep_required, required_in_cells
+from swarm.runtime.protocol.formation import FormationView
+from swarm.runtime.protocol.messages import AgentState
 from swarm.settings import resolve
 
 

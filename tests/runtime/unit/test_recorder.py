@@ -12,8 +12,8 @@ import pytest
 
 from swarm.core.graph import mutual
 from swarm.io import results
-from swarm.runtime.messages import AgentState
-from swarm.runtime.recorder import NotWritten, Recorder
+from swarm.runtime.protocol.messages import AgentState
+from swarm.runtime.recording.recorder import NotWritten, Recorder
 from swarm.scenario import Scenario, load_scenario
 
 DT = 0.002

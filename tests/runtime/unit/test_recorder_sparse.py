@@ -19,10 +19,10 @@ import pytest
 from swarm.core.graph import mutual, mutual_pairs, pair_events
 from swarm.core.metrics import LARGE_N, edge_counts
 from swarm.io.results import summarise
-from swarm.runtime import recorder as recorder_module
-from swarm.runtime.listings import SparseAdjacency, edge_key_events, fold_listing
-from swarm.runtime.messages import AgentState
-from swarm.runtime.recorder import Recorder
+from swarm.runtime.protocol.messages import AgentState
+from swarm.runtime.recording import recorder as recorder_module
+from swarm.runtime.recording.listings import SparseAdjacency, edge_key_events, fold_listing
+from swarm.runtime.recording.recorder import Recorder
 from swarm.scenario.demo import lattice_demo
 
 PERIOD = 0.05

@@ -1,4 +1,4 @@
-"""Route keys (swarm/runtime/routes.py): each concrete key a wildcard subscription hears is declared
+"""Route keys (swarm/runtime/bus/routes.py): each concrete key a wildcard subscription hears is declared
 once, counted by the subscriptions holding it, undeclared after the last one closes, never while
 another subscription that heard it is open; floods stop at the limit."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from swarm.runtime.routes import RouteKeys
+from swarm.runtime.bus.routes import RouteKeys
 
 
 class FakeSession:

@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 
 from swarm.io.results import read_trajectory_csv
-from swarm.runtime.messages import AgentState, encode
-from swarm.runtime.recovery import RecoveryError, recover, replay
-from swarm.runtime.stream import StreamWriter, clear, last_run, next_segment, read_frames, read_segment
+from swarm.runtime.protocol.messages import AgentState, encode
+from swarm.runtime.recording.recovery import RecoveryError, recover, replay
+from swarm.runtime.recording.stream import StreamWriter, clear, last_run, next_segment, read_frames, read_segment
 from swarm.scenario import Scenario, load_scenario
 
 DT = 0.002

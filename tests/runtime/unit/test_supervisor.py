@@ -8,8 +8,17 @@ from pathlib import Path
 
 import pytest
 
-from swarm.runtime.messages import LIFECYCLE, MAX_LOG_STATES, AgentState, Decoder, Perturb, Reference, StateLog, encode
-from swarm.runtime.supervisor import SupervisorError, request_perturbation
+from swarm.runtime.protocol.messages import (
+    LIFECYCLE,
+    MAX_LOG_STATES,
+    AgentState,
+    Decoder,
+    Perturb,
+    Reference,
+    StateLog,
+    encode,
+)
+from swarm.runtime.supervisor.supervisor import SupervisorError, request_perturbation
 from swarm.scenario import Perturbation, Scenario, load_scenario
 from tests.runtime.unit.supervised import DT, Setup, has_length, run, settle, small, until
 

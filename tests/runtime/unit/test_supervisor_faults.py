@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 
 from swarm.io import results
-from swarm.runtime.intake import OwnMessages, Refusals, StateIntake
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Reference, StateLog, Tick, encode
-from swarm.runtime.outcome import Presence, exit_code, outcome
-from swarm.runtime.recovery import recover
-from swarm.runtime.stream import StreamWriter, read_frames
-from swarm.runtime.supervisor import SupervisorError
+from swarm.runtime.protocol.intake import OwnMessages, Refusals, StateIntake
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Clock, Control, Decoder, Reference, StateLog, Tick, encode
+from swarm.runtime.recording.outcome import Presence, exit_code, outcome
+from swarm.runtime.recording.recovery import recover
+from swarm.runtime.recording.stream import StreamWriter, read_frames
+from swarm.runtime.supervisor.supervisor import SupervisorError
 from swarm.scenario import Scenario
 from tests.runtime.unit.supervised import DT, FakeAgent, Setup, has_length, run, settle, small, until
 

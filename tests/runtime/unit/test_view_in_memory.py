@@ -1,5 +1,5 @@
 """The view keys: past the observers' budget each robot also puts every n-th state on its own view
-key (swarm/runtime/robots.py, view_stride), ticks staggered by id; in lockstep and below the budget
+key (swarm/runtime/protocol/cadence.py, view_stride), ticks staggered by id; in lockstep and below the budget
 none. Over the in-memory bus, robots in hosts and alone."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from swarm.runtime.bus import MemoryBus, Sample
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Decoder
-from swarm.runtime.supervisor import Supervisor
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Decoder
+from swarm.runtime.supervisor.supervisor import Supervisor
 from swarm.scenario import load_scenario
 
 from .formation_in_memory import run_in_memory
@@ -36,10 +36,10 @@ def run_watching_views(tmp_path: Path, mode: str) -> list[Sample]:
 def test_past_the_budget_each_robot_puts_every_nth_state_on_its_view_key(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import swarm.runtime.robots as robots
+    import swarm.runtime.protocol.cadence as cadence
 
-    monkeypatch.setattr(robots, "VIEW_BUDGET_HZ", 60.0)  # 200 states/s: every 4th
-    assert robots.view_stride(4, 0.02, "realtime") == 4
+    monkeypatch.setattr(cadence, "VIEW_BUDGET_HZ", 60.0)  # 200 states/s: every 4th
+    assert cadence.view_stride(4, 0.02, "realtime") == 4
     decode = Decoder(AgentState).decode
     ticks: dict[int, list[int]] = collections.defaultdict(list)
     for s in run_watching_views(tmp_path, "realtime"):

@@ -1,14 +1,14 @@
 """The supervisor's side of the bus: its state, what it puts, and what it does with what arrives.
 
 Inbound, on the event loop (bus callbacks hand everything to it with on_loop):
-    states          through the trust boundary (swarm.runtime.intake.StateIntake) into the roster,
+    states          through the trust boundary (swarm.runtime.protocol.intake.StateIntake) into the roster,
                     the Recorder and the stream; realtime states heard before the run started are
                     evidence that the formation runs already (mission.RunningFormation: adoption)
     liveliness      joins and leaves (each a new sequence epoch of that agent), as events
     tick, clock,    anything this supervisor did not put there is refused: counted, and an Event
     control         "refused" at most once per reason per second (intake.Refusals)
     queries         the reference (with the robots' last poses, `resume`), perturbations, retunes
-swarm.runtime.supervisor builds the run on this: waiting, ticks or clock, adoption, the outcome.
+swarm.runtime.supervisor.supervisor builds the run on this: waiting, ticks or clock, adoption, the outcome.
 """
 
 from __future__ import annotations
@@ -24,11 +24,11 @@ from typing import Any
 import msgspec
 
 from swarm.runtime.bus import Bus, Publisher, Query, Sample
+from swarm.runtime.bus.handoff import Handoff
 from swarm.runtime.clock import MissionClock
-from swarm.runtime.handoff import Handoff
-from swarm.runtime.intake import MAX_SEQ_STEP, WINDOW_S, OwnMessages, Refusals, StateIntake
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import (
+from swarm.runtime.protocol.intake import MAX_SEQ_STEP, WINDOW_S, OwnMessages, Refusals, StateIntake
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import (
     MAX_LOG_STATES,
     AgentState,
     Decoder,
@@ -39,10 +39,10 @@ from swarm.runtime.messages import (
     Reference,
     StateLog,
 )
-from swarm.runtime.messages import encode as _encode
-from swarm.runtime.mission import Mission, Roster, RunningFormation, retuned
-from swarm.runtime.recorder import Recorder
-from swarm.runtime.stream import FLUSH_S, StreamWriter
+from swarm.runtime.protocol.messages import encode as _encode
+from swarm.runtime.recording.recorder import Recorder
+from swarm.runtime.recording.stream import FLUSH_S, StreamWriter
+from swarm.runtime.supervisor.mission import Mission, Roster, RunningFormation, retuned
 from swarm.scenario import Scenario
 from swarm.scenario.conditions import Violation
 
@@ -128,7 +128,7 @@ class SupervisorBus:
         self.violations: list[Violation] = []
         self.segments = 1  # this supervisor's segment of the run's stream
         self.adopted_at_t: float | None = None
-        # Adopted: the stretches of mission time nobody recorded (swarm.runtime.recovery.unsupervised);
+        # Adopted: the stretches of mission time nobody recorded (swarm.runtime.recording.recovery.unsupervised);
         # unknown stretches (no earlier segment on disk) are [{"from_t": None, "to_t": adopted_at_t, ...}].
         self.unsupervised: list[dict[str, Any]] = []
         self.flush_s = FLUSH_S

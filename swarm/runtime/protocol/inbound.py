@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 import msgspec
 
-from swarm.runtime.messages import Decoder, Dropped
+from swarm.runtime.protocol.messages import Decoder, Dropped
 
 M = TypeVar("M", bound=msgspec.Struct)
 REPORTED = (

@@ -7,10 +7,10 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 
 from swarm.core.step import Observation
-from swarm.runtime.messages import AgentState
+from swarm.runtime.protocol.messages import AgentState
 
 if TYPE_CHECKING:
-    from swarm.runtime.robots import Robots
+    from swarm.runtime.node.robots import Robots
 
 
 def tick_states(
@@ -25,7 +25,7 @@ def tick_states(
 ) -> list[AgentState]:
     """Every robot's AgentState at tick k (robot b has id r.ids[b] and sequence number r.seq + b + 1);
     `figures` = (latency p50, p99, rx rate, age p99). What all robots share is filled in once, the
-    arrays are turned into Python floats in bulk (swarm/runtime/robots.py publishes them)."""
+    arrays are turned into Python floats in bulk (swarm/runtime/node/robots.py publishes them)."""
     p50, p99, rate, age99 = figures
     h = r.health
     shared = AgentState(

@@ -1,14 +1,15 @@
 """Trust boundaries of an agent node: what an inbound message must satisfy before it is used.
 
 Each check returns None (accept) or the drop reason it is counted under. Decoding (well-formed,
-right schema, finite numbers) happens before, in swarm/runtime/messages.py's Decoder.
+right schema, finite numbers) happens before, in swarm/runtime/protocol/messages.py's Decoder.
 """
 
 from __future__ import annotations
 
 import math
 
-from swarm.runtime.messages import AgentState, Control, Perturb, Reference, Tick
+from swarm.runtime.protocol.cadence import MAX_WINDOW
+from swarm.runtime.protocol.messages import AgentState, Control, Perturb, Reference, Tick
 from swarm.scenario import Scenario
 
 MODES = ("lockstep", "realtime")
@@ -17,8 +18,6 @@ MODES = ("lockstep", "realtime")
 FUTURE_S = 0.5
 #: Lockstep: states of ticks further ahead than this are not from a peer in step with us.
 AHEAD_TICKS = 2
-#: Lockstep: the most ticks one Tick may grant.
-MAX_WINDOW = 4096
 #: Longest period a reference may ask for.
 MAX_PERIOD_S = 10.0
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from swarm.core.step import Neighbours, in_range_of
-from swarm.runtime.messages import AgentState
+from swarm.runtime.protocol.messages import AgentState
 
 #: A peer whose latest state is this many max-ages old is forgotten (its next state brings it back).
 FORGET_AFTER = 8

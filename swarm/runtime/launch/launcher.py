@@ -1,6 +1,6 @@
 """`swarm launch`: the supervisor, a dashboard if asked, and the robots' processes on this host.
 
-Order, by lifecycle events (swarm.runtime.messages.LIFECYCLE) heard on the launcher's own bus,
+Order, by lifecycle events (swarm.runtime.protocol.messages.LIFECYCLE) heard on the launcher's own bus,
 which subscribes before any child starts: the supervisor, until it is ready; the dashboard,
 until it says it is subscribed ("ready", who = dashboard), so a lockstep run cannot start
 without it; then the robots. The supervisor and the dashboard connect to the launcher's
@@ -25,10 +25,10 @@ A dashboard that dies is reported, not restarted (its recording would start over
 "never": any child that fails stops them all (the behaviour before restarts existed).
 
 Ctrl-C or SIGTERM stops them all (the supervisor writes its recording first). The supervisor is
-authoritative for the outcome: the exit code follows summary.json (swarm.runtime.outcome:
+authoritative for the outcome: the exit code follows summary.json (swarm.runtime.recording.outcome:
 0 completed, 1 degraded, 2 aborted or no verdict, 130 interrupted), and is at least 1 if a child
 failed and was not restarted. A supervisor that died for good leaves its stream on disk: the
-launcher rebuilds the results from it (swarm.runtime.recovery), "aborted".
+launcher rebuilds the results from it (swarm.runtime.recording.recovery), "aborted".
 """
 
 from __future__ import annotations
@@ -51,11 +51,11 @@ from rich.console import Console
 from rich.live import Live
 
 from swarm.exceptions import SwarmError
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import Event, encode
-from swarm.runtime.plan import RESTART_BACKOFF_S, RESTART_POLICIES, Plan, commands
-from swarm.runtime.status import StatusView, Watch
-from swarm.runtime.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
+from swarm.runtime.launch.plan import RESTART_BACKOFF_S, RESTART_POLICIES, Plan, commands
+from swarm.runtime.launch.status import StatusView, Watch
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import Event, encode
 
 #: Exit codes of ours that mean "stopped as asked".
 _STOPPED = {0, -signal.SIGTERM, 128 + signal.SIGTERM}
@@ -112,9 +112,9 @@ class LaunchResult:
 
 
 def exit_code_of(summary: Mapping[str, Any]) -> int:
-    """summary.json's outcome as an exit code (swarm.runtime.outcome.exit_code)."""
+    """summary.json's outcome as an exit code (swarm.runtime.recording.outcome.exit_code)."""
     try:
-        from swarm.runtime.outcome import exit_code
+        from swarm.runtime.recording.outcome import exit_code
     except ImportError:  # before honest outcomes: completed or interrupted, else no verdict
         stopped = (summary.get("runtime") or {}).get("stopped")
         return {"completed": 0, "degraded": 1, "aborted": 2, "interrupted": 130}.get(str(stopped), 2)
@@ -364,7 +364,7 @@ class _Launch:
         if not (self.plan.out_dir / "stream").is_dir():
             return None
         try:
-            from swarm.runtime.recovery import recover
+            from swarm.runtime.recording.recovery import recover
 
             summary = recover(self.plan.out_dir)
         except ImportError:

@@ -16,10 +16,10 @@ from typing import Any
 
 import zenoh
 
-from swarm.runtime.bus import Handle, Inbox, Publisher, Reply, Sample, _forget_on_close
-from swarm.runtime.routes import Heard, RouteKeys, Settler
+from swarm.runtime.bus.api import Handle, Inbox, Publisher, Reply, Sample, forget_on_close
+from swarm.runtime.bus.routes import Heard, RouteKeys, Settler
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "zenoh" / "peer.json5"
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "zenoh" / "peer.json5"
 DEFAULT_SUPERVISOR_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
@@ -47,7 +47,7 @@ def zenoh_config(
 
 
 def _wild(key_expr: str) -> bool:
-    """A key expression with wildcards: its samples' keys are declared (swarm/runtime/routes.py)."""
+    """A key expression with wildcards: its samples' keys are declared (swarm/runtime/bus/routes.py)."""
     return "*" in key_expr
 
 
@@ -92,14 +92,14 @@ class ZenohBus:
 
     def _track(self, entity: Any, heard: Heard | None = None) -> Handle:
         h = Handle(self._closing(entity.undeclare, heard))
-        _forget_on_close(h, self._handles)
+        forget_on_close(h, self._handles)
         return h
 
     def publisher(self, key: str, block: bool = False) -> Publisher:
         congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
         pub = self.session.declare_publisher(key, congestion_control=congestion)
         h = Publisher(pub.put, pub.undeclare)
-        _forget_on_close(h, self._handles)
+        forget_on_close(h, self._handles)
         return h
 
     def put(self, key: str, payload: bytes, block: bool = False) -> None:
@@ -138,7 +138,7 @@ class ZenohBus:
             return out
 
         box = Inbox(capacity, self._closing(sub.undeclare, hear), drain)
-        _forget_on_close(box, self._handles)
+        forget_on_close(box, self._handles)
         return box
 
     def queryable(self, key: str, handler: Callable[[Any], None]) -> Handle:

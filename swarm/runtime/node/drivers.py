@@ -22,7 +22,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 from swarm.runtime.clock import LocalClock, MissionClock
-from swarm.runtime.messages import Tick
+from swarm.runtime.protocol.messages import Tick
 
 
 async def run_lockstep(

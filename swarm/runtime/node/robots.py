@@ -28,62 +28,29 @@ from swarm.core.plants import halt_inputs
 from swarm.core.reference import DesiredStates
 from swarm.core.step import Neighbours, Observation, in_range_of
 from swarm.runtime.bus import Bus, Handle, Sample
-from swarm.runtime.cells import Cell, CellListener, CellPublisher
+from swarm.runtime.bus.handoff import Handoff, Stamped
 from swarm.runtime.clock import MissionClock
-from swarm.runtime.formation import FormationView
-from swarm.runtime.handoff import Handoff, Stamped
-from swarm.runtime.health import Health
-from swarm.runtime.inbound import Inbound
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Dropped, StateLog, Tick, encode
-from swarm.runtime.peers import Heard, Pairs, PeerTable, padded, realtime_choice, slots
-from swarm.runtime.perturbations import Perturbations
-from swarm.runtime.reach import lockstep_required, required_in_cells
-from swarm.runtime.states import tick_states
-from swarm.runtime.trust import state_problem
+from swarm.runtime.node.cells import Cell, CellListener, CellPublisher
+from swarm.runtime.node.health import Health
+from swarm.runtime.node.peers import Heard, Pairs, PeerTable, padded, realtime_choice, slots
+from swarm.runtime.node.perturbations import Perturbations
+from swarm.runtime.node.reach import lockstep_required, required_in_cells
+from swarm.runtime.node.states import tick_states
+from swarm.runtime.protocol.cadence import (
+    DESIRED_AHEAD,
+    LOG_S,
+    LOG_TICKS,
+    lockstep_log_interval,
+    realtime_log_interval,
+    view_stride,
+)
+from swarm.runtime.protocol.formation import FormationView
+from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Dropped, StateLog, Tick, encode
+from swarm.runtime.protocol.trust import state_problem
 
 log = logging.getLogger("swarm.agent")
-#: Lockstep: a robot's states go to the supervisor in a StateLog every this many ticks, or sooner
-#: (LOG_S of wall time since the last, the end of a granted window, the end of the run).
-LOG_TICKS = 64
-LOG_S = 0.02
-#: Realtime: the states go to the supervisor in a StateLog this often (a few per log, not one
-#: message per state), and in larger formations less often (realtime_log_interval).
-LOG_REALTIME_S = 0.25
-#: Realtime: the desired states are evaluated for this many ticks ahead at once.
-DESIRED_AHEAD = 64
-#: Realtime: past this many robots the log interval grows with the formation, so the supervisor
-#: takes in at most ~1000 logs a second (each a Zenoh callback on its receive threads).
-LOG_FORMATION = 250
-LOG_REALTIME_MAX_S = 1.0
-#: Realtime: states an observer (the dashboard) takes in per second at most. Past it (robots x
-#: rate) each robot also puts every n-th of its states on its view key (Keys.view), the ticks
-#: staggered by id, and observers subscribe to those instead of every state (or of the robots'
-#: state logs: 8 MB/s at a thousand robots, against 0.9 MB/s of view states).
-VIEW_BUDGET_HZ = 2000.0
-
-
-def realtime_log_interval(robots: int) -> float:
-    """Seconds between a robot's StateLogs in realtime: LOG_REALTIME_S up to LOG_FORMATION robots,
-    then proportionally more, at most LOG_REALTIME_MAX_S (1 s at a thousand robots)."""
-    return min(LOG_REALTIME_MAX_S, LOG_REALTIME_S * max(1.0, robots / LOG_FORMATION))
-
-
-def lockstep_log_interval(robots: int) -> float:
-    """Seconds (of wall time) between a robot's StateLogs in lockstep, at most: LOG_S, or in larger
-    formations enough that the supervisor takes in ~LOG_FORMATION * 4 logs a second (1 s at a
-    thousand robots: per-tick logs of 1000 robots kept its Zenoh receive threads at a third of a
-    core). LOG_TICKS and the end of each granted window still flush sooner."""
-    return max(LOG_S, min(LOG_REALTIME_MAX_S, robots / (4 * LOG_FORMATION)))
-
-
-def view_stride(robots: int, period_s: float, mode: str) -> int:
-    """Every n-th state of each robot to its view key: 1 (no view: observers take every state) in
-    lockstep and up to VIEW_BUDGET_HZ states a second; past it the n that brings robots / period_s
-    / n under it."""
-    if mode != "realtime" or period_s <= 0:
-        return 1
-    return max(1, math.ceil(robots / period_s / VIEW_BUDGET_HZ - 1e-9))
 
 
 class Robots:
@@ -256,7 +223,7 @@ class Robots:
 
     def take_states(self, items: Iterable[tuple[str, bytes, float | None]]) -> None:
         """File received states (key, payload, arrival time or None): decode, check (sender =
-        key, swarm/runtime/trust.py), keep in the peer table; every refusal counted by reason.
+        key, swarm/runtime/protocol/trust.py), keep in the peer table; every refusal counted by reason.
         One pass over a burst: what is the same for every state is looked up once."""
         agent_of, decode, drop = self.keys.agent_of, self.inbound.decoder(AgentState).decode, self.inbound.drop
         accept, own, health, mission = self.peers.accept, self.index, self.health, self.mission
@@ -436,7 +403,7 @@ class Robots:
         return set() if self.waiting is None else self.waiting[2]
 
     def _required_at(self, k: int, obs: Observation, jumps: dict[int, float]) -> list[set[int]]:
-        """Robots whose tick-k state each robot waits for (swarm/runtime/reach.py)."""
+        """Robots whose tick-k state each robot waits for (swarm/runtime/node/reach.py)."""
         rg = self.view.range
         if rg is None or rg.cell_m is None:
             xy = obs.q[:, :2].tolist()

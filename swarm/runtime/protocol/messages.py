@@ -119,7 +119,7 @@ class StateLog(msgspec.Struct, kw_only=True):
 
 
 #: Most states one StateLog may carry (robots log every LOG_TICKS ticks or sooner in lockstep, every
-#: 0.25-1 s in realtime: swarm/runtime/robots.py); a longer one is dropped as "oversized".
+#: 0.25-1 s in realtime: swarm/runtime/node/robots.py); a longer one is dropped as "oversized".
 MAX_LOG_STATES = 4096
 
 

@@ -8,8 +8,8 @@ from collections.abc import Callable
 
 from swarm.exceptions import SwarmError
 from swarm.runtime.bus import Bus
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import Reference
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import Reference
 
 log = logging.getLogger("swarm.agent")
 

@@ -7,7 +7,7 @@ adjacency past swarm.core.metrics.LARGE_N robots is a SparseAdjacency of such en
 sample. Sparse because dense is too big: a thousand robots' 900 ticks as a (ticks, N, N) bool
 array would be 900 MB, where their listings are a few thousand entries a tick.
 
-Pure functions of arrays (numpy only); swarm.runtime.recorder keeps the listings and calls them.
+Pure functions of arrays (numpy only); swarm.runtime.recording.recorder keeps the listings and calls them.
 """
 
 from __future__ import annotations

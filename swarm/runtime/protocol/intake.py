@@ -2,7 +2,7 @@
 
 StateIntake takes every state payload before the roster or the recorder sees it, and drops (counting
 by reason, in `dropped`):
-    malformed, version, non_finite   not a valid AgentState (swarm.runtime.messages.Decoder)
+    malformed, version, non_finite   not a valid AgentState (swarm.runtime.protocol.messages.Decoder)
     unknown_sender                   not from the agent whose key it came on, or outside the formation
     seq_range, tick_range            a sequence number or tick no counter can reach (seq < 0 or >= 2^53,
                                      tick < -1)
@@ -29,8 +29,8 @@ from typing import Any
 
 import msgspec
 
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import AgentState, Clock, Control, Decoder, Dropped, Tick
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import AgentState, Clock, Control, Decoder, Dropped, Tick
 
 MAX_SEQ_STEP = 10**6
 WINDOW_S = 2.0

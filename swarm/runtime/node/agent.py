@@ -24,30 +24,27 @@ from swarm.exceptions import SwarmError
 from swarm.runtime import heap
 from swarm.runtime.bus import Bus, Sample
 from swarm.runtime.clock import LocalClock, MissionClock, RealClock
-from swarm.runtime.drivers import RealtimeDriver, run_lockstep
-from swarm.runtime.formation import FormationView, runtime_refusal
-from swarm.runtime.inbound import Inbound
-from swarm.runtime.joining import AgentRefused, fetch_reference, refuse_duplicates
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import Clock, Control, Event, Reference, Tick, encode
-from swarm.runtime.peers import PeerTable
-from swarm.runtime.robots import Robots
-from swarm.runtime.trust import control_problem, reference_problem, tick_problem
+from swarm.runtime.node.drivers import RealtimeDriver, run_lockstep
+from swarm.runtime.node.joining import AgentRefused, fetch_reference, refuse_duplicates
+from swarm.runtime.node.peers import PeerTable
+from swarm.runtime.node.robots import Robots
+from swarm.runtime.protocol.cadence import PEER_TIMEOUT_PERIODS, PEER_TIMEOUT_S
+from swarm.runtime.protocol.formation import FormationView, runtime_refusal
+from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import Clock, Control, Event, Reference, Tick, encode
+from swarm.runtime.protocol.trust import control_problem, reference_problem, tick_problem
 from swarm.scenario import parse_scenario_json
 
 log = logging.getLogger("swarm.agent")
 #: Lockstep windows held before the node takes them (the supervisor sends one per half window).
 TICK_QUEUE = 64
-#: Lockstep: a peer whose tick-k state has not come within max(these, 10x the slowest wait so far)
-#: is not waited for on that tick (the supervisor's tick timeout has the same defaults).
-PEER_TIMEOUT_S = 2.0
-PEER_TIMEOUT_PERIODS = 100
 
 
 @dataclass(frozen=True)
 class AgentOptions:
     max_age_s: float = 0.25
-    phase: float = 0.0  # realtime: tick at t_k + phase * period (swarm/runtime/drivers.py)
+    phase: float = 0.0  # realtime: tick at t_k + phase * period (swarm/runtime/node/drivers.py)
     allow: tuple[str, ...] = ()
     period_s: float | None = None  # realtime loop period instead of the supervisor's
     pose: tuple[float, float, float] | None = None  # one robot's start pose instead of the scenario's

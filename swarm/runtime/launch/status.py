@@ -21,8 +21,8 @@ from rich.table import Table
 from rich.text import Text
 
 from swarm.runtime.bus import Bus, Sample
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import FAULTS, LIFECYCLE, Decoder, Dropped, Event, Metrics
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import FAULTS, LIFECYCLE, Decoder, Dropped, Event, Metrics
 
 #: Above this many robots the status summarises them instead of listing each.
 SUMMARY_ABOVE = 20

@@ -3,10 +3,10 @@
 It publishes the reference (the scenario: trajectory, shape, law, gains; versioned; with a run id
 that its Ticks, Clock and Control carry) and answers late joiners' queries for it, with each
 robot's last recorded pose to resume from; drives ticks (lockstep) or the mission clock (realtime)
-to the plan of swarm.runtime.mission; injects scheduled and on-demand perturbations; takes agent
-states through a trust boundary (swarm.runtime.intake) into the Recorder and the stream on disk
-(swarm.runtime.stream); refuses Ticks, Clocks and Controls it did not send; and says honestly how
-the run ended (swarm.runtime.outcome). It talks only through a Bus (Zenoh, or in memory in tests).
+to the plan of swarm.runtime.supervisor.mission; injects scheduled and on-demand perturbations; takes agent
+states through a trust boundary (swarm.runtime.protocol.intake) into the Recorder and the stream on disk
+(swarm.runtime.recording.stream); refuses Ticks, Clocks and Controls it did not send; and says honestly how
+the run ended (swarm.runtime.recording.outcome). It talks only through a Bus (Zenoh, or in memory in tests).
 
 Faults it handles: a lockstep tick that cannot complete times out (the silent agents are no longer
 waited for and count as lost; nobody left: aborted); a realtime agent silent for silence_s is lost
@@ -30,13 +30,12 @@ from typing import Any
 
 from swarm.runtime import heap
 from swarm.runtime.bus import Bus
-from swarm.runtime.messages import Clock
-from swarm.runtime.outcome import exit_code
-from swarm.runtime.robots import realtime_log_interval
-from swarm.runtime.stream import FLUSH_S
-from swarm.runtime.supervisor_bus import CLOCK_HZ, METRICS_HZ, SupervisorError, on_loop, request_perturbation
-from swarm.runtime.supervisor_disk import SupervisorDisk
-from swarm.runtime.trust import MAX_WINDOW
+from swarm.runtime.protocol.cadence import MAX_WINDOW, realtime_log_interval
+from swarm.runtime.protocol.messages import Clock
+from swarm.runtime.recording.outcome import exit_code
+from swarm.runtime.recording.stream import FLUSH_S
+from swarm.runtime.supervisor.supervisor_bus import CLOCK_HZ, METRICS_HZ, SupervisorError, on_loop, request_perturbation
+from swarm.runtime.supervisor.supervisor_disk import SupervisorDisk
 from swarm.scenario import Scenario
 from swarm.scenario.conditions import Violation
 
@@ -49,10 +48,10 @@ GATHER_S = 0.5
 
 
 #: Realtime: at the mission's end, wait at most this long past the log interval for the agents'
-#: last logs (they come every swarm.runtime.robots.realtime_log_interval).
+#: last logs (they come every swarm.runtime.protocol.cadence.realtime_log_interval).
 TAIL_WAIT_S = 1.0
 
-#: Lockstep: ticks granted per Tick message (swarm.runtime.messages.Tick).
+#: Lockstep: ticks granted per Tick message (swarm.runtime.protocol.messages.Tick).
 WINDOW_TICKS = 256
 
 #: Realtime: with no live agent at all for this long the run is aborted.
@@ -68,8 +67,8 @@ class Supervisor(SupervisorDisk):
     adopt_window_s   realtime: watch this long for a running formation to adopt (0: never)
     window_ticks     lockstep: ticks granted per Tick (the agents run through them by themselves;
                      the next window goes out when half of this one is complete)
-    flush_s          the stream's flush interval (swarm.runtime.stream)
-    max_seq_step, state_window_s   the state intake's bounds (swarm.runtime.intake: 10^6, 2 s)
+    flush_s          the stream's flush interval (swarm.runtime.recording.stream)
+    max_seq_step, state_window_s   the state intake's bounds (swarm.runtime.protocol.intake: 10^6, 2 s)
     run_id           default: 16 random hex digits
     """
 

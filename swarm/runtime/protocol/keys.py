@@ -5,7 +5,7 @@ swarm/<f>/cell/<cx>/<cy>/agent/<i>/state
                                   the same with a range-partitioned key space (graph.cell_m): agent
                                   i puts on the cell it is in, and on both cells on a crossing tick
 swarm/<f>/agent/<i>/log           StateLog: agent i's states since its last log (to the supervisor)
-swarm/<f>/agent/<i>/view          AgentState: realtime, past VIEW_BUDGET_HZ (swarm/runtime/robots.py),
+swarm/<f>/agent/<i>/view          AgentState: realtime, past VIEW_BUDGET_HZ (swarm/runtime/protocol/cadence.py),
                                   every n-th of agent i's states, for observers (the dashboard)
 swarm/<f>/alive/<i>               liveliness token of agent i
 swarm/<f>/perturb/<i>             queryable of agent i: displace the robot (supervisor only)

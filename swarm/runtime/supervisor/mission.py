@@ -19,7 +19,7 @@ from collections.abc import Collection, Iterable
 from dataclasses import dataclass
 
 from swarm.core.schedule import displacements_by_tick, steps_in
-from swarm.runtime.messages import AgentState, Perturb, Tick
+from swarm.runtime.protocol.messages import AgentState, Perturb, Tick
 from swarm.scenario import Scenario, parse_scenario_json
 from swarm.scenario.conditions import enforce
 

@@ -11,7 +11,7 @@ the arrays in one struct.pack_into each, and the neighbour list is kept as it ca
 robot; a tick's lists are folded into its listing (the sorted flat indices i * N + j of "i listed
 j", 0-based, ids outside 1..N left out) when something reads the tick, or every few thousand
 states. No (ticks, N, N) array is held: a thousand robots' 900 ticks would be 900 MB of them.
-The listings' functions and SparseAdjacency are in swarm.runtime.listings.
+The listings' functions and SparseAdjacency are in swarm.runtime.recording.listings.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ from swarm.core.metrics import LARGE_N, closest_pair, formation_index, lyapunov_
 from swarm.core.run import Run, forward_fill
 from swarm.core.schedule import steps_in
 from swarm.io.results import atomic_write, summarise, write_results
-from swarm.runtime.listings import SparseAdjacency, edge_key_events, fold_listing, listed_both, mutual_entries
-from swarm.runtime.messages import AgentState, Metrics
+from swarm.runtime.protocol.messages import AgentState, Metrics
+from swarm.runtime.recording.listings import SparseAdjacency, edge_key_events, fold_listing, listed_both, mutual_entries
 from swarm.scenario import Scenario
 from swarm.scenario.conditions import Violation
 

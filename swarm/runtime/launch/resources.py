@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.exceptions import SwarmError
-from swarm.runtime.plan import Plan
+from swarm.runtime.launch.plan import Plan
 
 AGENT_PROCESS_MIB = 68.0  # an agent process (one robot): 67-68 MiB
 ROBOT_IN_HOST_MIB = 0.5  # each robot more in a host process: 86-116 MiB with 100 robots

@@ -1,10 +1,10 @@
 """The supervisor's recording on disk: the stream as the run goes, the results at its end.
 
-The stream (swarm.runtime.stream) starts with the run: a fresh run clears the directory's old
+The stream (swarm.runtime.recording.stream) starts with the run: a fresh run clears the directory's old
 segments and writes segment 1; a supervisor that adopts a running formation first replays the
-segments of the run it continues into its Recorder (swarm.runtime.recovery.replay), then writes
+segments of the run it continues into its Recorder (swarm.runtime.recording.recovery.replay), then writes
 the next one. Every flush_s the held refusals go out as events and the buffer and counters to disk.
-At the end: the outcome (swarm.runtime.outcome), Control(stop) with it, the "stopped" event that
+At the end: the outcome (swarm.runtime.recording.outcome), Control(stop) with it, the "stopped" event that
 closes the segment cleanly, and the results written atomically; a disk that refuses any of it costs
 one log line and a "disk-error" event saying what was kept, never the run or a traceback.
 """
@@ -14,13 +14,13 @@ from __future__ import annotations
 import logging
 from typing import Any
 
-from swarm.runtime.messages import Control, Event
-from swarm.runtime.messages import encode as _encode
-from swarm.runtime.outcome import Presence, outcome
-from swarm.runtime.recorder import NotWritten
-from swarm.runtime.recovery import replay, unsupervised
-from swarm.runtime.stream import StreamWriter, clear, last_run, next_segment
-from swarm.runtime.supervisor_bus import SupervisorBus
+from swarm.runtime.protocol.messages import Control, Event
+from swarm.runtime.protocol.messages import encode as _encode
+from swarm.runtime.recording.outcome import Presence, outcome
+from swarm.runtime.recording.recorder import NotWritten
+from swarm.runtime.recording.recovery import replay, unsupervised
+from swarm.runtime.recording.stream import StreamWriter, clear, last_run, next_segment
+from swarm.runtime.supervisor.supervisor_bus import SupervisorBus
 
 log = logging.getLogger("swarm.supervisor")
 

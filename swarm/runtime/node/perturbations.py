@@ -1,6 +1,6 @@
 """Displacements of a node's robots: scheduled ones from the Tick, on-demand ones from queries.
 
-An on-demand request is checked at once (swarm/runtime/trust.py: perturbation_problem), held until
+An on-demand request is checked at once (swarm/runtime/protocol/trust.py: perturbation_problem), held until
 its t_apply, applied at the robot's first tick with t >= t_apply, and acknowledged with the new
 position; a refused one is answered at once with the reason.
 """
@@ -11,10 +11,10 @@ import logging
 from typing import Any
 
 from swarm.core.plant import Plant
-from swarm.runtime.inbound import Inbound
-from swarm.runtime.keys import Keys
-from swarm.runtime.messages import Perturb, PerturbAck, encode
-from swarm.runtime.trust import perturbation_problem
+from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.keys import Keys
+from swarm.runtime.protocol.messages import Perturb, PerturbAck, encode
+from swarm.runtime.protocol.trust import perturbation_problem
 
 log = logging.getLogger("swarm.agent")
 #: On-demand perturbations a robot holds until their t_apply.

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from swarm.runtime.cells import cell_of, cells_around
-from swarm.runtime.formation import FormationView
-from swarm.runtime.peers import PeerTable
+from swarm.runtime.node.cells import cell_of, cells_around
+from swarm.runtime.node.peers import PeerTable
+from swarm.runtime.protocol.formation import FormationView
 
 
 def lockstep_required(

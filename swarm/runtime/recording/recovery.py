@@ -1,4 +1,4 @@
-"""A recording rebuilt from its stream on disk (swarm/runtime/stream.py).
+"""A recording rebuilt from its stream on disk (swarm/runtime/recording/stream.py).
 
 `recover(out_dir)` (the CLI's `swarm recover OUT`) replays the latest run's segments into a
 Recorder and writes the results format, as the supervisor would have: a stream that ends with the
@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from swarm.exceptions import SwarmError
-from swarm.runtime.messages import AgentState, Decoder, Dropped
-from swarm.runtime.outcome import Presence
-from swarm.runtime.recorder import Recorder
-from swarm.runtime.stream import Segment, last_run
+from swarm.runtime.protocol.messages import AgentState, Decoder, Dropped
+from swarm.runtime.recording.outcome import Presence
+from swarm.runtime.recording.recorder import Recorder
+from swarm.runtime.recording.stream import Segment, last_run
 from swarm.scenario import parse_scenario_json
 from swarm.scenario.conditions import Violation
 
