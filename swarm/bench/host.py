@@ -23,7 +23,7 @@ from swarm.bench.common import machine, write
 
 def host_tick(b: int, ticks: int, period_s: float = 0.05) -> dict[str, Any]:
     from swarm.runtime.bus import MemoryNetwork
-    from swarm.runtime.clock import VirtualClock, MissionClock
+    from swarm.runtime.clock import MissionClock, VirtualClock
     from swarm.runtime.node.agent import AgentOptions
     from swarm.runtime.node.peers import PeerTable
     from swarm.runtime.node.robots import Robots

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from swarm.runtime.bus import MemoryNetwork
-from swarm.runtime.clock import VirtualClock, MissionClock
+from swarm.runtime.clock import MissionClock, VirtualClock
 from swarm.runtime.node.agent import AgentOptions
 from swarm.runtime.node.peers import FORGET_AFTER, PeerTable, mutual_candidates
 from swarm.runtime.node.robots import Robots
