@@ -10,32 +10,18 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from agents.common import add_flags, add_zenoh_flags, agent_options, run_node, run_robots, zenoh_conf
-from swarm.runtime.bus.zenoh_bus import ZenohBus
-from swarm.settings import Settings
+from swarm.cli.flags import add_robot_flags
+from swarm.cli.process import run_robots_process
 
 
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = p or argparse.ArgumentParser(prog="swarm host", description="Run several robots in one process.")
-    add_flags(p, "scenario", "agents", "formation", "max_age", "dt", "allow", "reference_timeout", "log_level")
-    add_flags(p, "max_perturbation", "supervisor_grace", "orphan_timeout", "phase")
-    add_zenoh_flags(p, "endpoint to listen on (default tcp/127.0.0.1:0)")
+    add_robot_flags(p, several=True)
     return p
 
 
-async def node(settings: Settings) -> None:
-    fallback = settings.run_scenario()
-    ids = settings.robot_ids(fallback, several=True)
-    options = agent_options(settings, ids)  # refused here, before a session opens
-    with ZenohBus(zenoh_conf(settings, "agent")) as bus:
-        await run_robots(bus, settings.formation, ids, options)
-
-
 def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = None) -> int:
-    from swarm.runtime.node.agent import AgentRefused
-
-    args = args or build_parser().parse_args(argv)
-    return run_node("swarm host", args, node, {AgentRefused: (3, "refused: ")})
+    return run_robots_process("swarm host", args or build_parser().parse_args(argv), several=True)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from agents.common import add_flags, add_zenoh_flags, as_swarm_error, one_line, settings_from, setup_logging, zenoh_conf
+from swarm.cli.errors import exit_on_error
+from swarm.cli.flags import add_flags, add_zenoh_flags, settings_from, zenoh_conf
+from swarm.cli.process import setup_logging
 from swarm.runtime.bus.zenoh_bus import ZenohBus
 
 
@@ -30,11 +32,7 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
         setup_logging(settings.log_level)
         bus = ZenohBus(zenoh_conf(settings, "router"))
     except Exception as exc:
-        error = as_swarm_error(exc)
-        if error is None:
-            raise
-        print(f"swarm router: {one_line(error)}", file=sys.stderr)
-        return 2
+        return exit_on_error("swarm router", exc)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

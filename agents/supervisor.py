@@ -7,7 +7,8 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.common import add_flags, add_zenoh_flags, prepare_out, run_node, stop_signals, zenoh_conf
+from swarm.cli.flags import add_flags, add_zenoh_flags, prepare_out, zenoh_conf
+from swarm.cli.process import run_node, stop_signals
 from swarm.exceptions import ScenarioError
 from swarm.runtime.bus.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus
 from swarm.runtime.protocol.formation import runtime_refusal
@@ -26,7 +27,7 @@ def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentP
 
 
 async def node(settings: Settings) -> int:
-    from swarm.runtime.supervisor.supervisor import Supervisor
+    from swarm.runtime.supervisor.supervisor import Supervisor, SupervisorOptions
 
     s = settings.run_scenario()
     period = settings.period_s(s)
@@ -37,16 +38,10 @@ async def node(settings: Settings) -> int:
     # A directory holding a run is not refused: this supervisor may adopt that run and continue it.
     prepare_out(out, force=True)
     with ZenohBus(zenoh_conf(settings, "supervisor")) as bus:
-        sup = Supervisor(
-            s,
-            settings.mode,
-            bus,
-            out,
-            period_s=period,
-            violations=violations,
-            join_timeout_s=settings.join_timeout,
-            allowed=settings.allow,
+        options = SupervisorOptions(
+            period_s=period, violations=violations, join_timeout_s=settings.join_timeout, allowed=settings.allow
         )
+        sup = Supervisor(s, settings.mode, bus, out, options)
         with stop_signals(sup.interrupt):
             summary = await sup.run()
     log.info("supervisor: results in %s (%s)", out, summary["runtime"]["stopped"])

@@ -11,24 +11,38 @@ turns a bad value from any layer into one SettingsError line naming it and what 
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BeforeValidator, Field, ValidationError
+from pydantic import AfterValidator, Field, ValidationError
 from pydantic.fields import FieldInfo
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from swarm.core.laws import LawName
 from swarm.exceptions import ScenarioError, SwarmError
-from swarm.runtime.protocol.keys import check_formation
 from swarm.scenario import GENERATED, RangeGraph, Scenario, load_scenario, parse_graph_option
 from swarm.scenario.conditions import Violation, enforce
 from swarm.scenario.demo import lattice_demo, switching_demo
+from swarm.setting_types import (
+    ENV_PREFIX,
+    Allowed,
+    Finite,
+    Metres,
+    Mode,
+    Phase,
+    Port,
+    Pose,
+    RobotId,
+    Seconds,
+    Words,
+    explain,
+    formation_name,
+    from_text,
+    graph_option,
+    parse_ids,
+)
 
-ENV_PREFIX = "SWARM_"
 #: The realtime loop period when neither --dt nor SWARM_DT gives one; formations of more than
 #: LARGE_FORMATION robots run at LARGE_PERIOD_S (20 Hz: what a 2-core machine holds for 1000
 #: robots in hosts, docs/benchmarks.md).
@@ -39,70 +53,6 @@ LARGE_PERIOD_S = 0.05
 
 class SettingsError(SwarmError):
     """A bad option value (flag, environment variable or scenario); the message is one line."""
-
-
-@dataclass(frozen=True)
-class Allowed:
-    """What a field accepts, in words, for the error message."""
-
-    text: str
-
-
-Seconds = Annotated[float, Field(gt=0, allow_inf_nan=False), Allowed("a positive, finite number of seconds")]
-Metres = Annotated[float, Field(gt=0, allow_inf_nan=False), Allowed("a positive, finite number of metres")]
-Finite = Annotated[float, Field(allow_inf_nan=False), Allowed("a finite number")]
-RobotId = Annotated[int, Field(ge=1), Allowed("a robot id (a whole number from 1)")]
-Port = Annotated[int, Field(ge=1, le=65535), Allowed("a port number 1..65535")]
-Phase = Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False), Allowed("a fraction of the period, 0 <= phase < 1")]
-Mode = Literal["lockstep", "realtime"]
-
-
-def _words(v: Any) -> Any:
-    """'a,b c' (environment) or ['a,b', 'c'] (flags) -> ('a', 'b', 'c')."""
-    items = [v] if isinstance(v, str) else v
-    return tuple(w for i in items for w in str(i).replace(",", " ").split()) if isinstance(items, list | tuple) else v
-
-
-def _graph(v: str) -> str:
-    try:
-        parse_graph_option(v)
-    except ScenarioError:
-        raise ValueError("must be none, chain, ring, all-to-all or range:RADIUS[:HYSTERESIS] (metres)") from None
-    return v
-
-
-def _formation(v: str) -> str:
-    try:
-        return check_formation(v)
-    except ValueError:
-        raise ValueError("must use only letters, digits, '_', '-' and '.'") from None
-
-
-def parse_ids(text: str) -> tuple[int, ...]:
-    """'1-3,7,9-10' -> (1, 2, 3, 7, 9, 10)."""
-    ids: list[int] = []
-    try:
-        for part in (p.strip() for p in text.split(",")):
-            if "-" in part:
-                a, b = (int(v) for v in part.split("-", 1))
-                if b < a:
-                    raise ValueError
-                ids.extend(range(a, b + 1))
-            elif part:
-                ids.append(int(part))
-    except ValueError:
-        raise ValueError("must be ids and ranges like 1-50 or 1-3,7") from None
-    if len(set(ids)) != len(ids):
-        raise ValueError("names a robot twice")
-    return tuple(ids)
-
-
-def _from_text(parse: Any) -> BeforeValidator:
-    return BeforeValidator(lambda v: parse(v) if isinstance(v, str) else v)
-
-
-Words = Annotated[tuple[str, ...], BeforeValidator(_words)]
-Pose = Annotated[tuple[Finite, Finite, Finite], _from_text(lambda v: v.split(",")), Allowed("x,y,theta: 3 numbers")]
 
 
 class Settings(BaseSettings):
@@ -117,7 +67,7 @@ class Settings(BaseSettings):
     n: Annotated[int, Field(ge=2), Allowed("a whole number of robots, at least 2")] | None = Field(
         None, description="robots of a generated demo (demo-switching: 6, demo-lattice: 36)"
     )
-    formation: Annotated[str, AfterValidator(_formation)] = Field(
+    formation: Annotated[str, AfterValidator(formation_name)] = Field(
         description="formation name (default: the scenario's)"
     )
     mode: Mode = Field("realtime", description="lockstep (ticks) or realtime (mission clock)")
@@ -128,7 +78,7 @@ class Settings(BaseSettings):
         "take the supervisor's)",
     )
     duration: Seconds = Field(description="run length [s] (default: the scenario's)")
-    graph: Annotated[str, AfterValidator(_graph)] | None = Field(
+    graph: Annotated[str, AfterValidator(graph_option)] | None = Field(
         None, description="none | chain | ring | all-to-all | range:RADIUS[:HYSTERESIS]"
     )
     law: LawName | None = Field(None, description="the law instead of the scenario's")
@@ -139,7 +89,7 @@ class Settings(BaseSettings):
 
     # ---- robots
     id: RobotId | None = Field(None, description="robot id 1..N")
-    agents: Annotated[tuple[int, ...], _from_text(parse_ids)] | None = Field(
+    agents: Annotated[tuple[int, ...], from_text(parse_ids)] | None = Field(
         None, description="robot ids, e.g. 1-50 or 1-3,7"
     )
     max_age: Seconds = Field(0.25, description="neighbour data older than this is not used [s]")
@@ -195,7 +145,7 @@ class Settings(BaseSettings):
     connect: Words = Field((), description="endpoints to connect to")
     listen: Words | None = Field(None, description="endpoints to listen on")
     zenoh_mode: Literal["peer", "client", "router"] | None = Field(None, description="override the config's mode")
-    log_level: Annotated[Literal["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"], _from_text(str.upper)] = Field(
+    log_level: Annotated[Literal["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"], from_text(str.upper)] = Field(
         "INFO", description="log level"
     )
 
@@ -353,57 +303,10 @@ def _one_line(name: str, exc: ScenarioError) -> str:
     return f"{name}: invalid scenario: {'; '.join(wrong)}"
 
 
-def flag_of(name: str) -> str:
-    return "SCENARIO" if name == "scenario" else f"-{name}" if len(name) == 1 else "--" + name.replace("_", "-")
-
-
-def env_of(name: str) -> str:
-    return ENV_PREFIX + name.upper()
-
-
 def resolve(flags: Mapping[str, Any] | None = None) -> Settings:
     """Settings from the flags given (field name -> raw value), the environment and the scenario."""
     flags = dict(flags or {})
     try:
         return Settings(**flags)
     except ValidationError as exc:
-        raise SettingsError(explain(exc, flags)) from None
-
-
-def explain(exc: ValidationError, flags: Mapping[str, Any]) -> str:
-    """One line: each bad value, where it came from, and what is allowed."""
-    env = {k.upper(): v for k, v in os.environ.items()}
-    parts = []
-    for err in exc.errors():
-        name = str(err["loc"][0]) if err["loc"] else ""
-        field = Settings.model_fields.get(name)
-        if name in flags:
-            raw = flags[name]
-            shown = " ".join(map(str, raw)) if isinstance(raw, list | tuple) else str(raw)
-            where = f"{flag_of(name)} {shown}" if name != "scenario" else f"SCENARIO {shown!r}"
-        elif env_of(name) in env:
-            where = f"{env_of(name)}={env[env_of(name)]!r}"
-        else:
-            where = f"{name} = {err.get('input')!r} (the scenario's)"
-        parts.append(f"{where} is not valid: {_allowed(err, field)}")
-    return "; ".join(parts)
-
-
-def _allowed(err: Any, field: FieldInfo | None) -> str:
-    if err["type"] == "value_error":
-        return str(err["ctx"]["error"])
-    for annotation in _annotations(field):
-        if isinstance(annotation, Allowed):
-            return f"must be {annotation.text}"
-    msg = str(err["msg"])
-    return "must be " + msg.removeprefix("Input should be ") if msg.startswith("Input should be ") else msg
-
-
-def _annotations(field: FieldInfo | None) -> list[Any]:
-    """The metadata of a field and of the Annotated types inside its (optional) type."""
-    if field is None:
-        return []
-    found = list(field.metadata)
-    for arg in getattr(field.annotation, "__args__", ()):
-        found += list(getattr(arg, "__metadata__", ()))
-    return found
+        raise SettingsError(explain(exc, flags, Settings.model_fields)) from None

@@ -1,5 +1,9 @@
 import os
+import subprocess
+from typing import Any, NoReturn
 
+import pytest
+import zenoh
 from hypothesis import HealthCheck, settings
 
 # Derandomized by default: the suite runs the same examples on every machine, so its time and
@@ -13,3 +17,30 @@ settings.register_profile(
     derandomize=not os.environ.get("SWARM_HYPOTHESIS_EXPLORE"),
 )
 settings.load_profile("swarm")
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A test not marked `process` runs beside another on the other core (`-n 2 -m "not process"`):
+    it must not start a Python process or open a real Zenoh session, whose timing the other test
+    would load. Either fails it here, naming the marker."""
+    if request.node.get_closest_marker("process") is not None:
+        return
+    where = request.node.nodeid
+
+    def refused(what: str) -> NoReturn:
+        raise RuntimeError(f"{where} {what}: mark it @pytest.mark.process (pyproject.toml) or use the in-memory bus")
+
+    popen_init = subprocess.Popen.__init__
+
+    def guarded_popen(self: subprocess.Popen[Any], args: Any, *rest: Any, **kw: Any) -> None:
+        argv = [args] if isinstance(args, str | bytes | os.PathLike) else list(args)
+        if argv and os.path.basename(os.fsdecode(argv[0])).startswith("python"):
+            refused(f"starts {' '.join(map(os.fsdecode, argv[:4]))}")
+        popen_init(self, args, *rest, **kw)
+
+    def guarded_open(*args: Any, **kw: Any) -> NoReturn:
+        refused("opens a Zenoh session")
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", guarded_popen)
+    monkeypatch.setattr(zenoh, "open", guarded_open)

@@ -17,17 +17,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from swarm.bench.common import (
-    add_baseline_flag,
-    baseline_steps,
-    launch_and_measure,
-    loop_stats,
-    machine,
-    misses_note,
-    ratio,
-    runtime_steps_per_s,
-    write,
-)
+from swarm.bench.common import launch_and_measure, loop_stats, machine, ratio, write
+from swarm.bench.raw import add_baseline_flag, baseline_steps, misses_note, runtime_steps_per_s
 from swarm.sim.validation import run_against_simulation
 
 AGENTS = 3  # thesis-4.3.1's robots

@@ -27,8 +27,8 @@ def host_tick(b: int, ticks: int, period_s: float = 0.05) -> dict[str, Any]:
     from swarm.runtime.node.agent import AgentOptions
     from swarm.runtime.node.peers import PeerTable
     from swarm.runtime.node.robots import Robots
+    from swarm.runtime.protocol.admission import Inbound
     from swarm.runtime.protocol.formation import FormationView
-    from swarm.runtime.protocol.inbound import Inbound
     from swarm.runtime.protocol.keys import Keys
     from swarm.scenario.demo import lattice_demo
 

@@ -27,16 +27,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from swarm.bench.common import (
-    add_baseline_flag,
-    baseline_pingpong,
-    baseline_steps,
-    launch_and_measure,
-    machine,
-    payload_size,
-    ratio,
-    write,
-)
+from swarm.bench.common import launch_and_measure, machine, payload_size, ratio, write
+from swarm.bench.raw import add_baseline_flag, baseline_pingpong, baseline_steps
 
 RATE_HZ = 50.0
 

@@ -26,17 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarm.bench.common import (
-    LOCKSTEP_HOPS,
-    add_baseline_flag,
-    baseline_pingpong,
-    baseline_ring,
-    launch_and_measure,
-    lockstep_floor_ms,
-    machine,
-    ratio,
-    write,
-)
+from swarm.bench.common import launch_and_measure, machine, ratio, write
+from swarm.bench.raw import LOCKSTEP_HOPS, add_baseline_flag, baseline_pingpong, baseline_ring, lockstep_floor_ms
 
 #: The runs measured and their processes (the raw ring runs in the same layout).
 LAYOUTS = {"one_process_per_agent": 12, "hosts_2x6": 2, "hosts_1x12": 1}

@@ -31,18 +31,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from swarm.bench.common import (
+from swarm.bench.common import launch_and_measure, loop_stats, machine, ratio, write
+from swarm.bench.raw import (
     add_baseline_flag,
     baseline_pingpong,
     baseline_steps,
-    launch_and_measure,
     lockstep_floor_ms,
-    loop_stats,
-    machine,
     misses_note,
-    ratio,
     runtime_steps_per_s,
-    write,
 )
 
 

@@ -26,7 +26,7 @@ class Outcome:
 class Target:
     name: str
     goal: str
-    bench: str  # key of swarm.bench.doc.COMMANDS
+    bench: str  # key of swarm.bench.doc_text.COMMANDS
     measure: Callable[[Loader], Outcome]
 
 

@@ -1,4 +1,4 @@
-"""The `swarm` command line: wiring only; the work is in the library and agents/.
+"""The `swarm` command line: wiring only; the work is in the library.
 
 Offline commands (simulate, compare-*, report, bench, scenarios) are in offline.py, the ones
 that act on a running formation (launch, perturb, retune) in live.py; the processes (agent,
@@ -13,6 +13,11 @@ import sys
 from collections.abc import Callable, Sequence
 from importlib import import_module
 
+DESCRIPTION = (
+    "Formation control of nonholonomic mobile robots (kinematic and dynamic unicycles, car-likes): the "
+    "thesis' Chapter 3, 4 and 5 laws and Chapter 6's scenarios and comparisons, simulated centrally or "
+    "run as a formation of processes over Zenoh."
+)
 #: Subcommands run by a process of agents/: name -> (module, help).
 NODES = {
     "agent": ("agents.robot", "run one robot agent process"),
@@ -34,7 +39,7 @@ def _node(module: str) -> Callable[[argparse.Namespace], int]:
 def build_parser() -> argparse.ArgumentParser:
     from swarm.cli import compare, live, offline
 
-    p = argparse.ArgumentParser(prog="swarm", description="Formation control of unicycle robots (thesis Ch. 4).")
+    p = argparse.ArgumentParser(prog="swarm", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     offline.add_commands(sub)
     compare.add_commands(sub)
@@ -57,13 +62,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"swarm: out of memory ({exc or 'MemoryError'}): a shorter --duration or fewer robots", file=sys.stderr)
         return 2
     except Exception as exc:
-        from agents.common import as_swarm_error, one_line
+        from swarm.cli.errors import exit_on_error
 
-        error = as_swarm_error(exc)
-        if error is None:
-            raise
-        print(f"swarm: {one_line(error)}", file=sys.stderr)
-        return 2
+        return exit_on_error("swarm", exc)
 
 
 __all__ = ["build_parser", "main"]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.common import add_flags, prepare_out, settings_from
+from swarm.cli.flags import add_flags, prepare_out, settings_from
 from swarm.core.run import Run
 from swarm.exceptions import SwarmError
 from swarm.scenario import Scenario
@@ -30,7 +30,7 @@ def run_from_results(run_dir: Path, s: Scenario) -> Run:
     """A Run from a results directory (trajectory.csv, events.jsonl), e.g. a lockstep launch's.
     The csv holds the applied inputs; they stand for the commanded ones too."""
     from swarm.io.report import _adjacency, _grid
-    from swarm.io.results import read_trajectory_csv
+    from swarm.results import read_trajectory_csv
 
     events_file = run_dir / "events.jsonl"
     events = [json.loads(x) for x in events_file.read_text().splitlines() if x] if events_file.exists() else []

@@ -9,11 +9,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents.common import add_flags, add_zenoh_flags, prepare_out, settings_from, zenoh_conf
+from swarm.cli.flags import add_flags, add_zenoh_flags, prepare_out, settings_from, zenoh_conf
 from swarm.cli.offline import table
 from swarm.exceptions import ScenarioError, SwarmError
 from swarm.runtime.protocol.formation import runtime_refusal
-from swarm.settings import Settings, flag_of
+from swarm.setting_types import flag_of
+from swarm.settings import Settings
 
 #: Settings a launch hands on to its children when they were set (by a flag or SWARM_*), since the
 #: children start without SWARM_* variables: every option is on their command lines.

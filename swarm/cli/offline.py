@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.common import add_flags, prepare_out, settings_from
+from swarm.cli.flags import add_flags, prepare_out, settings_from
 from swarm.exceptions import SwarmError
 
 BENCHMARKS = ("baseline", "dashboard", "host", "latency", "scale", "lockstep", "fidelity", "fastrt", "tick")
@@ -84,7 +84,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from swarm.core.metrics import edge_counts
-    from swarm.io.results import run_metrics, summarise, write_results
+    from swarm.results import run_metrics, summarise, write_results
     from swarm.scenario.conditions import enforce
     from swarm.sim import simulate
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,10 +16,8 @@ from scipy.spatial.distance import pdist
 
 from swarm.core.errors import pairwise_coordination_errors
 from swarm.core.geometry import FloatArray
+from swarm.core.graph import AdjacencySeries
 from swarm.core.laws import LawConfig
-
-if TYPE_CHECKING:  # run imports this module
-    from swarm.core.run import AdjacencySeries
 
 IntArray = NDArray[np.int64]
 

@@ -3,39 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from swarm.core.geometry import FloatArray
-from swarm.core.graph import BoolArray
+from swarm.core.graph import AdjacencySeries, BoolArray
 from swarm.core.metrics import LARGE_N, closest_pair
 from swarm.core.step import Commands, Observation
 
 #: Pair distances (samples x pairs) computed at once when a whole run's closest pairs are found.
 _PAIR_BUDGET = 2_000_000
-
-
-class AdjacencySeries(Protocol):
-    """A run's adjacency, (T, N, N) bool, as its readers use it: one sample or a run of samples
-    at a time, and the entries of each sample counted (edge_counts). A dense (T, N, N) array is
-    one; so is swarm.runtime.recording.listings.SparseAdjacency, which holds each sample's true entries and
-    builds the arrays asked for (a thousand robots' 900 samples would be 900 MB dense).
-    """
-
-    @property
-    def shape(self) -> tuple[int, ...]: ...
-
-    def __len__(self) -> int: ...
-
-    @overload
-    def __getitem__(self, key: int, /) -> BoolArray: ...  # sample k: (N, N)
-
-    @overload
-    def __getitem__(self, key: slice, /) -> BoolArray: ...  # samples k0:k1: (m, N, N)
-
-    def sum(self, axis: int | tuple[int, ...] | None = None) -> Any: ...  # axis=(-1, -2): (T,) counts
 
 
 @dataclass
@@ -46,8 +24,8 @@ class Run:
     beyond the pose (car-likes' phi, dynamic unicycles' v, omega); `safety_*` (T, N) what the
     safety filter did; `min_distance` (T,) and `min_pair` (T, 2) (0-based robot indices) the
     closest pair at each sample (`finish` computes them from q). `adjacency` is any
-    AdjacencySeries: a (T, N, N) bool array (what `allocate` makes, the only kind `record` writes
-    to), or a sparse stand-in for one (a large distributed recording).
+    swarm.core.graph.AdjacencySeries: a (T, N, N) bool array (what `allocate` makes, the only kind
+    `record` writes to), or a SparseAdjacency (a large distributed recording).
     """
 
     t: FloatArray

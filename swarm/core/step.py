@@ -28,17 +28,16 @@ What each robot b publishes and each receiver puts in the slots (Neighbours):
   theta_j (AgentState.theta = obs.q[b, 2], already sent): `from_lists(rows, theta=...)`. The core
   rotates e_j by theta_j itself (never by the receiver's heading), as the simulator does.
 - cascade-dynamic (3.28): also the sender's robot-frame error rates (3.6), obs.error_rate[b]
-  (3 floats; new AgentState fields, e.g. xe_rate, ye_rate, theta_e_rate), which follow from its
-  measured velocities at t_k, so one exchange still suffices: `from_lists(rows, theta=...,
-  error_rate=...)`. cmd.plant_inputs() are (F, tau); cmd.v, cmd.omega report the measured
-  velocities. AgentState.v/omega should then carry the measured velocities too.
+  (3 floats: AgentState.error_rate), which follow from its measured velocities at t_k, so one
+  exchange still suffices: `from_lists(rows, theta=..., error_rate=...)`. cmd.plant_inputs() are
+  (F, tau); cmd.v, cmd.omega report the measured velocities, and AgentState.v/omega carry them.
 - carlike-backstepping, carlike-pure-coordination, and every robot of a formation that contains a
   car-like (core.exchanges == 2): TWO exchanges per tick, both at t_k.
-    1. publish e, theta_e (and phi = obs.state[b, 3] for logs: new AgentState field);
+    1. publish e, theta_e (and phi = obs.state[b, 3] for logs: AgentState.extra);
        nbrs = from_lists(rows); `half = core.act_speed(obs, nbrs)`: each robot's speed (5.19)
        (a Chapter 4 robot: its law's v) after the limits, and its world-frame error rate
        e_b' = p_b^d' - v_b (cos theta_b, sin theta_b), half.e_rate[b] (2 floats);
-    2. publish half.e_rate[b] (new AgentState fields e_rate_x, e_rate_y, stamped with the tick);
+    2. publish half.e_rate[b] (AgentState.e_rate, 2 floats, with stage = 1 and the same tick);
        wait for the neighbours' (lockstep: the second barrier of the tick);
        nbrs2 = nbrs.with_e_rate([[(ex', ey') per slot, in nbrs' slot order], ...]);
        `cmd = core.act(obs, nbrs2, dt)`: the steering rate (5.36) from the neighbours' e_j' at the

@@ -19,7 +19,7 @@ from swarm.core.metrics import formation_index, lyapunov, phase_starts
 from swarm.core.run import forward_fill
 from swarm.io.markdown import table
 from swarm.io.plots import plot_run
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.scenario import Scenario
 
 

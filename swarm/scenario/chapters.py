@@ -16,35 +16,30 @@ as Violations (swarm.scenario.conditions calls these; `allow_violations` waives 
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from swarm.core.geometry import FloatArray
-from swarm.core.graph import complete_graph
 from swarm.core.laws import LawConfig
 from swarm.core.laws.chapter3 import check_dynamic_gains, check_feedforward, check_kinematic_gains, check_saturated
 from swarm.core.laws.chapter5 import conditions as c5
-from swarm.core.reference import desired_states
 from swarm.scenario.model import Scenario
 from swarm.scenario.plants import CarLikePlant, robot_laws, robot_plants
-
-if TYPE_CHECKING:
-    from swarm.scenario.conditions import Violation
+from swarm.scenario.violations import (
+    MIN_FEEDFORWARD_SPEED,
+    Violation,
+    feedforward_extremes,
+    reference_samples,
+    symmetric_gains_violation,
+    worst_adjacency,
+)
 
 #: The window (s) of the persistent-excitation check of omega_i^d (Definition A.2).
 PE_WINDOW_S = 10.0
 #: The Chapter 4 laws whose Lyapunov function (4.15) combines with Chapter 5's (docs/theory.md §8).
 QUADRATIC_CHAPTER4 = ("tracking-coordination", "pure-coordination", "leader-follower")
-
-
-def _violation(condition: str, message: str) -> Violation:
-    from swarm.scenario.conditions import Violation
-
-    return Violation(condition, message)
 
 
 def _split(refusal: str | None) -> list[Violation]:
@@ -53,13 +48,8 @@ def _split(refusal: str | None) -> list[Violation]:
     for part in re.split(r"; (?=\[)", refusal or ""):
         m = re.match(r"\[([^\]]+)\] (.*)", part, re.S)
         if m:
-            out.append(_violation(m.group(1), m.group(2)))
+            out.append(Violation(m.group(1), m.group(2)))
     return out
-
-
-def worst_adjacency(s: Scenario) -> np.ndarray:
-    g = s.formation_gains()
-    return complete_graph(s.size) if g.adjacency is None else g.adjacency
 
 
 def cascade_gains(s: Scenario) -> tuple[FloatArray, FloatArray]:
@@ -70,13 +60,6 @@ def cascade_gains(s: Scenario) -> tuple[FloatArray, FloatArray]:
     c = np.column_stack((g.c_e, g.c_theta))
     pairs = np.concatenate((g.pair_sigma, g.pair_theta[..., None]), axis=-1) * adj[..., None]
     return c, pairs
-
-
-def reference_samples(s: Scenario, per_second: float = 200.0) -> tuple[FloatArray, FloatArray, FloatArray]:
-    n = max(2, int(math.ceil(s.duration_s * per_second)) + 1)
-    t = np.linspace(0.0, s.duration_s, n)
-    d = desired_states(s.reference.trajectory, s.reference.shape, t, s.reference.heading)
-    return t, d.v, d.omega
 
 
 def chapter3(s: Scenario, law: LawConfig) -> list[Violation]:
@@ -148,24 +131,22 @@ def chapter5(s: Scenario, law: LawConfig, car: np.ndarray) -> list[Violation]:
         ("carlike-speed-bound", c5.check_speed_bound(ext, law.chi, lim.v_max_m_s)),
         ("carlike-steering-rate-feedforward", c5.check_steering_rate_feedforward(ext, lim.omega_max_rad_s)),
     ]
-    return [_violation(cid, msg) for cid, msg in found if msg is not None]
+    return [Violation(cid, msg) for cid, msg in found if msg is not None]
 
 
 def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
     """The Chapter 4 robots' conditions in a formation with car-likes (`uni`: their mask)."""
-    from swarm.scenario.conditions import MIN_FEEDFORWARD_SPEED, feedforward_extremes, symmetric_gains_violation
-
     g = s.formation_gains()
     adj = worst_adjacency(s)
     out = []
     ids = lambda m: ", ".join(str(int(i) + 1) for i in np.flatnonzero(m))  # noqa: E731
     bad = uni & ~(g.c_theta > 0)
     if bad.any():
-        out.append(_violation("positive-gains", f"c_theta must be > 0; robots {ids(bad)} have {g.c_theta[bad]}"))
+        out.append(Violation("positive-gains", f"c_theta must be > 0; robots {ids(bad)} have {g.c_theta[bad]}"))
     if law4.tracks and law4.name != "leader-follower":
         bad = uni & np.any(g.c_e <= 0, axis=1)
         if bad.any():
-            out.append(_violation("positive-gains", f"c_e must be > 0; robots {ids(bad)} have {g.c_e[bad].tolist()}"))
+            out.append(Violation("positive-gains", f"c_e must be > 0; robots {ids(bad)} have {g.c_e[bad].tolist()}"))
     asym = symmetric_gains_violation(g.pair_sigma, adj)
     if asym is not None:
         out.append(asym)
@@ -173,7 +154,7 @@ def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
     slow = uni & (v_min < MIN_FEEDFORWARD_SPEED)
     if slow.any():
         out.append(
-            _violation(
+            Violation(
                 "feedforward-speed",
                 f"|v_i^d| drops to {v_min[slow].min():.2e} m/s for robots "
                 f"{ids(slow)}: the theorems need it bounded away from 0",
@@ -181,7 +162,7 @@ def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
         )
     if law4.name not in QUADRATIC_CHAPTER4:
         out.append(
-            _violation(
+            Violation(
                 "mixed-formation",
                 f"law {law4.name!r} with car-likes: W = 2 V(4.15) + sum z_i^2 is "
                 "non-increasing only for (4.13, 4.14) / (4.33, 4.34) unicycles with Chapter 5 "
@@ -215,7 +196,7 @@ def safety_violations(s: Scenario) -> list[Violation]:
     need = cfg.min_sensing_radius_m(lim, dt)
     if cfg.sensing_radius_m < need:
         out.append(
-            _violation(
+            Violation(
                 "safety-sensing-radius",
                 f"sensing_radius_m = {cfg.sensing_radius_m:g} m is below "
                 f"d_s + 2a + (v_max + v_o) dt = {need:.4g} m: a neighbour may be first sensed inside "
@@ -233,7 +214,7 @@ def safety_violations(s: Scenario) -> list[Violation]:
         if closest < rest:
             k, i, j = np.unravel_index(int(np.argmin(d)), d.shape)
             out.append(
-                _violation(
+                Violation(
                     "safety-spacing",
                     f"the shape puts robots {i + 1} and {j + 1} {closest:.4g} m apart "
                     f"(t = {t[k]:.3g} s) but at rest the filter keeps pairs at least d_s + 2a + "

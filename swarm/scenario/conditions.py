@@ -16,11 +16,14 @@ from numpy.typing import NDArray
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import complete_graph, is_connected
 from swarm.core.laws.chapter5 import CONDITIONS as C5_CONDITIONS
-from swarm.core.reference import desired_states
 from swarm.core.stability import StabilityLimit, formation_stability_limit, local_stability_limit, strongest
 from swarm.exceptions import ConditionError
 from swarm.scenario import FormationGains, RangeGraph, Scenario
+from swarm.scenario.chapters import law_violations, safety_violations
 from swarm.scenario.plants import chapter4_only, robot_laws
+from swarm.scenario.sampling import general_stability_limit
+from swarm.scenario.violations import MIN_FEEDFORWARD_SPEED, feedforward_extremes, symmetric_gains_violation
+from swarm.scenario.violations import Violation as Violation  # what check() and enforce() return
 
 #: Condition ids, with what each means.
 CONDITIONS: dict[str, str] = {
@@ -48,15 +51,6 @@ CONDITIONS: dict[str, str] = {
     "safety-spacing": "the shape's closest pair is farther apart than the filter keeps robots at rest",
 }
 
-#: Below this |v_i^d| (m/s) the feedforward speed counts as not bounded away from zero.
-MIN_FEEDFORWARD_SPEED = 1e-3
-
-
-@dataclass(frozen=True)
-class Violation:
-    condition: str
-    message: str
-
 
 @dataclass(frozen=True)
 class SaturationBounds:
@@ -67,14 +61,6 @@ class SaturationBounds:
     v_needed: FloatArray  # v* + alpha_bar
     omega_needed_printed: FloatArray
     omega_needed_tight: FloatArray
-
-
-def feedforward_extremes(s: Scenario, samples_per_second: float = 200.0) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(sup |v_i^d|, sup |omega_i^d|, inf |v_i^d|) over the run, sampled densely on the analytic reference."""
-    n = max(2, int(math.ceil(s.duration_s * samples_per_second)) + 1)
-    t = np.linspace(0.0, s.duration_s, n)
-    d = desired_states(s.reference.trajectory, s.reference.shape, t, s.reference.heading)
-    return np.max(np.abs(d.v), axis=0), np.max(np.abs(d.omega), axis=0), np.min(np.abs(d.v), axis=0)
 
 
 def worst_case_pairs(s: Scenario, g: FormationGains) -> FloatArray:
@@ -265,20 +251,6 @@ def _bad_edges(pair_sigma: FloatArray, edges: NDArray[Any]) -> str:
     return ", ".join(f"{i + 1}-{j + 1}" for i, j in np.argwhere(np.triu(bad)))
 
 
-def symmetric_gains_violation(pair_sigma: FloatArray, edges: NDArray[Any]) -> Violation | None:
-    """symmetric-gains on the first edge i < j of `edges` with C_ij^sigma != C_ji^sigma (None if there is none):
-    the Chapter 4 condition, for a whole Chapter 4 formation and for the Chapter 4 robots of a mixed one."""
-    asym = edges & np.any(pair_sigma != np.transpose(pair_sigma, (1, 0, 2)), axis=2)
-    if not asym.any():
-        return None
-    i, j = np.argwhere(np.triu(asym))[0]
-    return Violation(
-        "symmetric-gains",
-        f"C_ij^sigma != C_ji^sigma: C_{i + 1}{j + 1} = "
-        f"{pair_sigma[i, j].tolist()} but C_{j + 1}{i + 1} = {pair_sigma[j, i].tolist()}",
-    )
-
-
 def _saturation_violations(s: Scenario) -> list[Violation]:
     b = saturation_bounds(s)
     lim = s.limits.actuator_limits()
@@ -297,10 +269,6 @@ def _saturation_violations(s: Scenario) -> list[Violation]:
                 Violation(cid, f"({label}) fails: {what} = {bound:g} but robot {worst + 1} needs {needed[worst]:.4g}")
             )
     return out
-
-
-from swarm.scenario.chapters import law_violations, safety_violations  # noqa: E402
-from swarm.scenario.sampling import general_stability_limit  # noqa: E402
 
 
 def enforce(s: Scenario, extra_allowed: tuple[str, ...] = ()) -> list[Violation]:

@@ -22,17 +22,9 @@ from swarm.core.plants import SimulatedPlants
 from swarm.core.reference import HeadingMode, Shape, Trajectory
 from swarm.core.schedule import displacements_by_tick, steps_in
 from swarm.core.step import FormationCore
-from swarm.scenario.plants import (
-    PlantSpec,
-    SafetySpec,
-    UnicyclePlant,
-    infer_plant_kinds,
-    initial_states,
-    make_core,
-    make_plants,
-    robot_laws,
-)
+from swarm.scenario.plants import initial_states, make_core, make_plants, robot_laws
 from swarm.scenario.plants import validate as validate_plants
+from swarm.scenario.specs import PlantSpec, SafetySpec, UnicyclePlant, infer_plant_kinds
 
 Vec2 = tuple[float, float]
 
@@ -50,7 +42,7 @@ class Reference(_Model):
 
 
 class Robot(_Model):
-    """A robot: its id, initial state, and (optionally) its own plant and law (swarm.scenario.plants).
+    """A robot: its id, initial state, and (optionally) its own plant (swarm.scenario.specs) and law.
 
     initial: (x [m], y [m], theta [rad]), then for a car-like phi [rad] (default 0), for a dynamic
     unicycle v [m/s] and omega [rad/s] (default 0, 0).

@@ -1,107 +1,113 @@
-"""A scenario's plants, per-robot laws and safety filter: the [plant] and [safety] sections, their
-checks at the edge, and the cores and plant objects built from them.
-
-    [plant]                      # every robot's, unless a robot gives its own
-    kind = "carlike"             # "unicycle" (default) | "dynamic-unicycle" | "carlike"
-    wheelbase_m = 0.1            # carlike: l; phi_max_rad (default pi/2 - 1e-3) the steering stop
-                                 # dynamic-unicycle: mass_kg, inertia_kg_m2
-
-    [[robots]]
-    id = 3
-    initial = [x, y, theta, phi]                       # carlike: phi optional (0); dynamic: v, omega (0, 0)
-    plant = { kind = "carlike", wheelbase_m = 0.1 }    # this robot's plant
-    law = { name = "carlike-backstepping", chi = { kind = "atan", bound = 0.05 } }   # this robot's law
-
-    [safety]                     # the distributed CBF filter (swarm.core.safety), kinematic unicycles
-    safety_distance_m = 0.08     # d_s; sensing_radius_m R_s; gamma; lookahead_m a; neighbour_speed_m_s v_o
+"""A scenario's plants, per-robot laws and safety filter: the checks of the [plant] and [safety]
+sections (swarm.scenario.specs) against the laws, and the cores and plant objects built from them.
 
 A law drives one kind of plant (LawConfig.plant). A mixed formation combines one Chapter 4 law on
 unicycles with one Chapter 5 law on car-likes: both couple the same world-frame errors e_j. The
 Chapter 3 laws couple robot-frame errors and are formation-wide.
+
+The functions read a scenario through ScenarioView (and its robots through RobotView): the parts
+of swarm.scenario.model.Scenario they use, so that model.py can call them and this module needs
+nothing of it.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 from swarm.core.carlike import DEFAULT_PHI_MAX_RAD
+from swarm.core.gains import FormationGains
 from swarm.core.general import ExtraGains, GeneralCore
 from swarm.core.geometry import FloatArray
 from swarm.core.laws import LawConfig
-from swarm.core.plant import SimulatedUnicycles
+from swarm.core.plant import ActuatorLimits, SimulatedUnicycles
 from swarm.core.plants import PlantRows, SimulatedPlants
-from swarm.core.safety import SafetyConfig
+from swarm.core.reference import HeadingMode, Shape, Trajectory
 from swarm.core.step import FormationCore
-
-if TYPE_CHECKING:
-    from swarm.scenario.model import Scenario
+from swarm.scenario.specs import CarLikePlant, DynamicUnicyclePlant, PlantSpec, SafetySpec, UnicyclePlant
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class RobotView(Protocol):
+    """What the functions below read of a robot (swarm.scenario.model.Robot)."""
+
+    @property
+    def id(self) -> int: ...
+    @property
+    def initial(self) -> tuple[float, ...]: ...
+    @property
+    def plant(self) -> PlantSpec | None: ...
+    @property
+    def law(self) -> LawConfig | None: ...
 
 
-class UnicyclePlant(_Model):
-    """The kinematic unicycle (4.1) = (3.1): inputs (v, omega), state (x, y, theta)."""
+class ReferenceView(Protocol):
+    """The virtual centre (swarm.scenario.model.Reference)."""
 
-    kind: Literal["unicycle"] = "unicycle"
-
-
-class DynamicUnicyclePlant(_Model):
-    """The dynamic unicycle (3.21): inputs force F and torque tau, state (x, y, theta, v, omega)."""
-
-    kind: Literal["dynamic-unicycle"] = "dynamic-unicycle"
-    mass_kg: float = Field(gt=0)
-    inertia_kg_m2: float = Field(gt=0)
+    @property
+    def trajectory(self) -> Trajectory: ...
+    @property
+    def shape(self) -> Shape: ...
+    @property
+    def heading(self) -> HeadingMode: ...
 
 
-class CarLikePlant(_Model):
-    """The car-like robot (5.1): inputs v and the steering rate omega, state (x, y, theta, phi)."""
+class GainsView(Protocol):
+    """The per-robot gains of Chapters 5 and 3 (swarm.scenario.model.Gains): one value, one per robot, or unset."""
 
-    kind: Literal["carlike"] = "carlike"
-    wheelbase_m: float = Field(gt=0)
-    phi_max_rad: float = Field(default=DEFAULT_PHI_MAX_RAD, gt=0, lt=math.pi / 2)
+    @property
+    def c_z(self) -> float | list[float] | None: ...
+    @property
+    def c_vx(self) -> float | list[float] | None: ...
+    @property
+    def c_vv(self) -> float | list[float] | None: ...
+    @property
+    def c_omega(self) -> float | list[float] | None: ...
 
 
-PlantSpec = Annotated[UnicyclePlant | DynamicUnicyclePlant | CarLikePlant, Field(discriminator="kind")]
+class LimitsView(Protocol):
+    """The [limits] section (swarm.scenario.model.Limits); its type's default instance bounds nothing."""
+
+    def actuator_limits(self) -> ActuatorLimits: ...
+
+
+class ScenarioView(Protocol):
+    """What the functions below read of a scenario (swarm.scenario.model.Scenario)."""
+
+    @property
+    def robots(self) -> Sequence[RobotView]: ...
+    @property
+    def size(self) -> int: ...
+    @property
+    def law(self) -> LawConfig: ...
+    @property
+    def plant(self) -> PlantSpec: ...
+    @property
+    def gains(self) -> GainsView: ...
+    @property
+    def reference(self) -> ReferenceView: ...
+    @property
+    def limits(self) -> LimitsView: ...
+    @property
+    def safety(self) -> SafetySpec | None: ...
+    def formation_gains(self) -> FormationGains: ...
+
 
 #: What Robot.initial holds for each plant, after (x, y, theta).
 _EXTRA_STATE = {"unicycle": (), "carlike": ("phi",), "dynamic-unicycle": ("v", "omega")}
 
 
-class SafetySpec(_Model):
-    """The safety filter's parameters (swarm.core.safety.SafetyConfig), SI units."""
-
-    safety_distance_m: float = Field(ge=0)
-    sensing_radius_m: float = Field(gt=0)
-    gamma: float = Field(default=0.5, gt=0, le=1)
-    lookahead_m: float = Field(default=0.05, gt=0)
-    neighbour_speed_m_s: float | None = Field(default=None, ge=0)
-
-    def config(self) -> SafetyConfig:
-        return SafetyConfig(
-            self.safety_distance_m,
-            self.sensing_radius_m,
-            self.gamma,
-            self.lookahead_m,
-            self.neighbour_speed_m_s,
-        )
-
-
-def robot_laws(s: Scenario) -> list[LawConfig]:
+def robot_laws(s: ScenarioView) -> list[LawConfig]:
     return [r.law if r.law is not None else s.law for r in s.robots]
 
 
-def robot_plants(s: Scenario) -> list[UnicyclePlant | DynamicUnicyclePlant | CarLikePlant]:
+def robot_plants(s: ScenarioView) -> list[UnicyclePlant | DynamicUnicyclePlant | CarLikePlant]:
     return [r.plant if r.plant is not None else s.plant for r in s.robots]
 
 
-def chapter4_only(s: Scenario) -> bool:
+def chapter4_only(s: ScenarioView) -> bool:
     """Chapter 4 laws on kinematic unicycles, no per-robot laws: FormationCore's own path."""
     return (
         all(r.law is None or r.law == s.law for r in s.robots)
@@ -110,12 +116,12 @@ def chapter4_only(s: Scenario) -> bool:
     )
 
 
-def exchanges(s: Scenario) -> int:
+def exchanges(s: ScenarioView) -> int:
     """2 where car-likes need the neighbours' e_j' of the same instant (swarm.core.step), else 1."""
     return 2 if any(law.chapter == 5 for law in robot_laws(s)) else 1
 
 
-def plant_rows(s: Scenario, indices: Sequence[int] | None = None) -> PlantRows:
+def plant_rows(s: ScenarioView, indices: Sequence[int] | None = None) -> PlantRows:
     plants = robot_plants(s)
     idx = range(s.size) if indices is None else indices
     pick = [plants[i] for i in idx]
@@ -129,7 +135,7 @@ def plant_rows(s: Scenario, indices: Sequence[int] | None = None) -> PlantRows:
     )
 
 
-def extra_gains(s: Scenario) -> ExtraGains:
+def extra_gains(s: ScenarioView) -> ExtraGains:
     n, g = s.size, s.gains
 
     def per_robot(value: float | list[float] | None) -> FloatArray:
@@ -138,12 +144,12 @@ def extra_gains(s: Scenario) -> ExtraGains:
     return ExtraGains(per_robot(g.c_z), per_robot(g.c_vx), per_robot(g.c_vv), per_robot(g.c_omega))
 
 
-def initial_states(s: Scenario) -> FloatArray:
+def initial_states(s: ScenarioView) -> FloatArray:
     """(N, W): every robot's initial full state (swarm.core.plants), the extras defaulting to 0."""
     return plant_rows(s).full_state([r.initial for r in s.robots])
 
 
-def make_core(s: Scenario, indices: Sequence[int] | None = None) -> FormationCore:
+def make_core(s: ScenarioView, indices: Sequence[int] | None = None) -> FormationCore:
     ref = s.reference
     idx = list(range(s.size) if indices is None else indices)
     safety = s.safety.config() if s.safety is not None else None
@@ -167,7 +173,7 @@ def make_core(s: Scenario, indices: Sequence[int] | None = None) -> FormationCor
 
 
 def make_plants(
-    s: Scenario, indices: Sequence[int] | None = None, states: Sequence[Sequence[float]] | None = None
+    s: ScenarioView, indices: Sequence[int] | None = None, states: Sequence[Sequence[float]] | None = None
 ) -> SimulatedUnicycles | SimulatedPlants:
     """Simulated plants of robots `indices` (default all) from `states` (default their initial ones)."""
     idx = list(range(s.size) if indices is None else indices)
@@ -178,37 +184,7 @@ def make_plants(
     return SimulatedPlants(plant_rows(s, idx), start, limits)
 
 
-def _law_plant(law: object) -> str | None:
-    """The plant kind a law (a dict or a LawConfig) drives, if it can be told."""
-    try:
-        return (law if isinstance(law, LawConfig) else LawConfig.model_validate(law or {})).plant
-    except (ValueError, TypeError):
-        return None
-
-
-def infer_plant_kinds(data: Any) -> Any:
-    """Scenario data with `kind` filled into a [plant] (or a robot's plant) that lacks it: the plant
-    its law (the robot's, else the scenario's) drives."""
-    if not isinstance(data, dict):
-        return data
-    law = data.get("law", {})
-    data = dict(data)
-    plant = data.get("plant")
-    if isinstance(plant, dict) and "kind" not in plant and (kind := _law_plant(law)):
-        data["plant"] = {"kind": kind, **plant}
-    robots = data.get("robots")
-    if isinstance(robots, list):
-        out = []
-        for r in robots:
-            if isinstance(r, dict) and isinstance(r.get("plant"), dict) and "kind" not in r["plant"]:
-                kind = _law_plant(r.get("law", law))
-                r = {**r, "plant": {"kind": kind, **r["plant"]}} if kind else r
-            out.append(r)
-        data["robots"] = out
-    return data
-
-
-def validate(s: Scenario) -> None:
+def validate(s: ScenarioView) -> None:
     """The plant, law, gain and safety rules above, with readable errors (called by Scenario)."""
     laws, plants = robot_laws(s), robot_plants(s)
     for r, law, plant in zip(s.robots, laws, plants, strict=True):
@@ -255,7 +231,7 @@ def validate(s: Scenario) -> None:
             raise ValueError('[safety] needs finite actuator limits: set [limits] (e.g. preset = "epuck")')
 
 
-def _validate_gains(s: Scenario, laws: list[LawConfig]) -> None:
+def _validate_gains(s: ScenarioView, laws: list[LawConfig]) -> None:
     g = s.gains
     names = {law.name for law in laws}
     needs = {
@@ -297,13 +273,17 @@ def _validate_gains(s: Scenario, laws: list[LawConfig]) -> None:
 __all__ = [
     "CarLikePlant",
     "DynamicUnicyclePlant",
+    "GainsView",
+    "LimitsView",
     "PlantSpec",
+    "ReferenceView",
+    "RobotView",
     "SafetySpec",
+    "ScenarioView",
     "UnicyclePlant",
     "chapter4_only",
     "exchanges",
     "extra_gains",
-    "infer_plant_kinds",
     "initial_states",
     "make_core",
     "make_plants",

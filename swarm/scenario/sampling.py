@@ -22,9 +22,10 @@ import numpy as np
 from swarm.core.graph import laplacian
 from swarm.core.laws.chapter3.lyapunov import coupling_matrix
 from swarm.core.stability import StabilityLimit
-from swarm.scenario.chapters import cascade_gains, reference_samples, worst_adjacency
+from swarm.scenario.chapters import cascade_gains
 from swarm.scenario.model import Scenario
 from swarm.scenario.plants import CarLikePlant, robot_laws, robot_plants
+from swarm.scenario.violations import reference_samples, worst_adjacency
 
 
 def _euler_limit(a: np.ndarray) -> tuple[float, float]:

@@ -38,7 +38,7 @@ def run_against_simulation(run_dir: Path, mode: str = "continuous") -> dict[str,
     The scenario is read from the run's scenario.json; the simulation uses the run's sample grid.
     Samples the recording lacks are skipped.
     """
-    from swarm.io.results import read_trajectory_csv
+    from swarm.results import read_trajectory_csv
     from swarm.sim import simulate
 
     scenario = Scenario.model_validate_json((run_dir / "scenario.json").read_text())

@@ -152,7 +152,7 @@ def test_measure_integrates_the_held_inputs() -> None:
 
 def test_a_lockstep_results_directory_reads_back_as_the_run(tmp_path: Path) -> None:
     from swarm.cli.compare import run_from_results
-    from swarm.io.results import summarise, write_results
+    from swarm.results import summarise, write_results
 
     s = scenario(duration_s=1.0, perturbations=[{"t_s": 0.5, "agent": 1, "dx_m": 0.1, "dy_m": 0.0}])
     run = simulate(s)

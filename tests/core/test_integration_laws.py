@@ -16,7 +16,7 @@ from swarm.core.general import GeneralCore
 from swarm.core.run import Run
 from swarm.core.step import Neighbours
 from swarm.exceptions import ConditionError, ScenarioError
-from swarm.io.results import summarise
+from swarm.results import summarise
 from swarm.scenario import Scenario, load_scenario, parse_scenario
 from swarm.scenario.conditions import check, enforce
 from swarm.scenario.plants import CarLikePlant, DynamicUnicyclePlant, robot_plants

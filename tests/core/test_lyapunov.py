@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 from swarm.core.gains import formation_gains_on
 from swarm.core.metrics import lyapunov
-from swarm.io.results import run_metrics
+from swarm.results import run_metrics
 from swarm.scenario import Scenario
 from swarm.sim import simulate
 

@@ -9,7 +9,7 @@ import pytest
 
 from swarm.core.metrics import max_coordination_error, tracking_norms
 from swarm.exceptions import ConditionError
-from swarm.io.results import summarise
+from swarm.results import summarise
 from swarm.scenario import list_scenarios, load_scenario
 from swarm.scenario.conditions import enforce
 from swarm.sim import Run, simulate

@@ -19,6 +19,8 @@ import zenoh
 from swarm.runtime.bus.zenoh_bus import zenoh_config
 from swarm.runtime.protocol.messages import Decoder, Metrics
 
+pytestmark = pytest.mark.process
+
 REPO = Path(__file__).resolve().parents[2]
 COMPOSE = str(REPO / "deploy" / "docker-compose.yml")
 PROJECT = f"swarmtest{os.getpid()}"

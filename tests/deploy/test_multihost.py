@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.runtime.protocol.cadence import LOG_REALTIME_S
 
 from .netns import NamespaceNet, available
@@ -42,7 +42,7 @@ CUT_S = 5.0
 #: Agents stop coupling with a neighbour whose data is older than this (agents' --max-age default).
 MAX_AGE_S = 0.25
 
-pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}")
+pytestmark = [pytest.mark.process, pytest.mark.skipif(available() is not None, reason=f"{available()}")]
 
 
 class Deployment:

@@ -40,7 +40,7 @@ ATTACK_S = 4.0
 MARK = "forged-by-agent-3"
 MARK_INT = 987654321
 
-pytestmark = pytest.mark.skipif(available() is not None, reason=f"{available()}")
+pytestmark = [pytest.mark.process, pytest.mark.skipif(available() is not None, reason=f"{available()}")]
 
 
 # ---- the two sessions (subprocesses inside the namespaces) ----------------------------------

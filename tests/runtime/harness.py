@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
-from swarm.runtime.launch.launcher import free_port
+from swarm.runtime.launch.children import free_port
 from swarm.runtime.launch.status import Watch
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import AgentState, Decoder, Event

@@ -24,6 +24,8 @@ from swarm.runtime.protocol.messages import Decoder, Dropped, Event
 
 from .harness import PY, Formation, run_swarm
 
+pytestmark = pytest.mark.process
+
 RERUN = str(Path(sys.executable).parent / "rerun")
 DURATION = 6.0  # thesis-4.3.1 with its perturbation of robot 1 moved from t = 25 s to PERTURB_T
 PERTURB_T = 5.0
@@ -234,9 +236,16 @@ def test_no_display_and_no_sink_saves_to_a_file_and_says_where(tmp_path: Path) -
         stderr=subprocess.STDOUT,
         text=True,
     )
-    time.sleep(4.0)
+    said = "no display and no sink chosen: recording to runs/dashboard-nobody.rrd"
+    assert proc.stdout is not None
+    lines = []
+    for line in proc.stdout:  # until it says where it records (starting takes seconds under load)
+        lines.append(line)
+        if said in line:
+            break
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=30)
-    assert "no display and no sink chosen: recording to runs/dashboard-nobody.rrd" in out
+    rest, _ = proc.communicate(timeout=30)
+    out = "".join(lines) + rest
+    assert said in out, out
     assert (tmp_path / "runs" / "dashboard-nobody.rrd").exists()
     json.dumps(out)  # printable

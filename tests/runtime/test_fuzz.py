@@ -23,8 +23,11 @@ from pathlib import Path
 from typing import Any
 
 import psutil  # type: ignore[import-untyped]  # a dependency of rerun-sdk; no stubs installed
+import pytest
 
-from swarm.runtime.launch.launcher import free_port
+from swarm.runtime.launch.children import free_port
+
+pytestmark = pytest.mark.process
 
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable

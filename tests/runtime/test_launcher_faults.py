@@ -12,11 +12,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
 
 from .harness import child_processes, launched, recorded_states
+
+pytestmark = pytest.mark.process
 
 DURATION_S = 12.0
 KILL_AFTER_S = 3.0
@@ -123,7 +126,7 @@ def test_kill_9_of_a_realtime_supervisor_restarts_it_and_it_adopts_the_formation
 
 
 def test_kill_9_of_a_lockstep_supervisor_keeps_the_recording_up_to_the_kill(tmp_path: Path) -> None:
-    from swarm.io.results import read_trajectory_csv
+    from swarm.results import read_trajectory_csv
 
     out = tmp_path / "run"
     code, said = _launch_and_kill_the_supervisor(out, "lockstep", 300.0)

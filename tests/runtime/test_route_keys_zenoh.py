@@ -9,9 +9,13 @@ import threading
 import time
 from collections.abc import Callable
 
+import pytest
+
 from swarm.runtime.bus import Sample
 from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
-from swarm.runtime.launch.launcher import free_port
+from swarm.runtime.launch.children import free_port
+
+pytestmark = pytest.mark.process
 
 KEYS = [f"swarm/rk/cell/{c}/0/agent/{i}/state" for c in range(3) for i in range(1, 5)]
 WILD = "swarm/rk/cell/*/0/agent/*/state"
@@ -63,7 +67,11 @@ def test_every_sample_arrives_while_the_receiver_declares_and_undeclares_the_key
             drained.extend(box.drain())
             return c.last() == {k: n for k in KEYS}
 
-        assert wait_for(lambda: arrived(first, put_round()), 30.0), "the subscriber never heard every key"
+        def heard_a_round() -> bool:  # the first rounds may go out before the keys are routed
+            n = put_round()
+            return wait_for(lambda: arrived(first, n), 1.0)
+
+        assert wait_for(heard_a_round, 60.0), "the subscriber never heard every key"
         assert wait_for(lambda: sorted(rx._routes.declared) == sorted(KEYS)), rx._routes.declared.keys()
         for _ in range(50):
             put_round()

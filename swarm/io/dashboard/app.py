@@ -11,7 +11,8 @@ import asyncio
 import time
 from typing import Protocol
 
-from swarm.io.dashboard.model import Batch, FormationModel
+from swarm.io.dashboard.batch import Batch
+from swarm.io.dashboard.model import FormationModel
 from swarm.io.dashboard.source import BusSource
 from swarm.runtime.bus import Bus
 from swarm.runtime.clock import MissionClock

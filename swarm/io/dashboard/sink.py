@@ -37,6 +37,16 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from swarm.io.dashboard.batch import (
+    SAFETY_INFEASIBLE,
+    SAFETY_OFF,
+    Batch,
+    CoordinationRows,
+    Layout,
+    MetricRows,
+    RobotRows,
+    SummaryRow,
+)
 from swarm.io.dashboard.blueprint import (
     _PALETTE,
     MIN_DISTANCE_RGB,
@@ -48,17 +58,7 @@ from swarm.io.dashboard.blueprint import (
     blueprint,
     colour,
 )
-from swarm.io.dashboard.model import (
-    PER_ROBOT_MAX,
-    SAFETY_INFEASIBLE,
-    SAFETY_OFF,
-    Batch,
-    CoordinationRows,
-    Layout,
-    MetricRows,
-    RobotRows,
-    SummaryRow,
-)
+from swarm.io.dashboard.model import PER_ROBOT_MAX
 
 #: The large formation's summary series: entity, legend.
 SUMMARY_SERIES = (

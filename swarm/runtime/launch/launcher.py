@@ -33,92 +33,28 @@ launcher rebuilds the results from it (swarm.runtime.recording.recovery), "abort
 
 from __future__ import annotations
 
-import json
 import os
 import shlex
 import signal
-import socket
 import subprocess
 import threading
 import time
-from collections.abc import Mapping
 from contextlib import ExitStack
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from rich.console import Console
 from rich.live import Live
 
-from swarm.exceptions import SwarmError
 from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
-from swarm.runtime.launch.plan import RESTART_BACKOFF_S, RESTART_POLICIES, Plan, commands
+from swarm.runtime.launch.children import NOT_RESTARTED, Child, free_port, restart_delay_s, stop_all
+from swarm.runtime.launch.plan import RESTART_POLICIES, Plan, commands
+from swarm.runtime.launch.result import LaunchResult, Outcome, launch_result
 from swarm.runtime.launch.status import StatusView, Watch
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import Event, encode
 
-#: Exit codes of ours that mean "stopped as asked".
-_STOPPED = {0, -signal.SIGTERM, 128 + signal.SIGTERM}
 SUPERVISOR_READY_S = 30.0
 DASHBOARD_READY_S = 60.0
-
-#: Exit codes that are not restarted, and why: the same command line would fail the same way.
-NOT_RESTARTED = {2: "its options were refused", 3: "it refused to start"}
-
-
-def restart_delay_s(k: int, base_s: float = RESTART_BACKOFF_S) -> float:
-    """The backoff before restart k (1, 2, ...): base_s, doubling, at most 16 base_s (4 s)."""
-    return base_s * 2 ** min(k - 1, 4)
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@dataclass
-class Child:
-    name: str
-    cmd: list[str]
-    proc: subprocess.Popen[bytes]
-    log: IO[bytes]
-    robots: list[int] = field(default_factory=list)
-    expected_stop: bool = False
-    restarts: int = 0
-    exits: list[int] = field(default_factory=list)
-    restart_at: float | None = None  # monotonic time of the restart to come
-    given_up: str | None = None  # why it is not restarted (the failure stands)
-
-    def exit_failed(self, rc: int) -> bool:
-        if self.name == "supervisor" and rc == 1:
-            return False  # a degraded run, written down in summary.json (the launcher's exit follows it)
-        return rc not in _STOPPED and not (self.expected_stop and rc < 0)
-
-    @property
-    def failed(self) -> bool:
-        rc = self.proc.poll()
-        return rc is not None and self.exit_failed(rc)
-
-
-@dataclass
-class LaunchResult:
-    returncode: int
-    out_dir: Path
-    summary: dict[str, Any] | None
-    failures: list[str] = field(default_factory=list)
-    restarts: list[dict[str, Any]] = field(default_factory=list)  # every exit and restart, in order
-    notes: list[str] = field(default_factory=list)  # what the launcher did about faults, for people
-
-
-def exit_code_of(summary: Mapping[str, Any]) -> int:
-    """summary.json's outcome as an exit code (swarm.runtime.recording.outcome.exit_code)."""
-    try:
-        from swarm.runtime.recording.outcome import exit_code
-    except ImportError:  # before honest outcomes: completed or interrupted, else no verdict
-        stopped = (summary.get("runtime") or {}).get("stopped")
-        return {"completed": 0, "degraded": 1, "aborted": 2, "interrupted": 130}.get(str(stopped), 2)
-    return exit_code(summary)
 
 
 class _Launch:
@@ -324,90 +260,20 @@ class _Launch:
                         break
                     time.sleep(0.05)
         finally:
-            _stop_all(list(self.children.values()))
+            stop_all(list(self.children.values()))
             for sig, h in old.items():
                 signal.signal(sig, h)
         return self.result()
 
     def result(self) -> LaunchResult:
-        plan, logs = self.plan, self.logs
-        failures = []
-        for c in self.children.values():
-            if c.failed or c.given_up is not None:
-                rc = c.proc.returncode if c.proc.returncode is not None else (c.exits[-1] if c.exits else "?")
-                failures.append(f"{c.name} exited with {rc} (log: {logs / (c.name + '.log')})")
-        summary_path = plan.out_dir / "summary.json"
-        summary = json.loads(summary_path.read_text()) if summary_path.exists() else None
-        if summary is None:
-            summary = self.recovered()
-        if self.stop_requested.is_set():
-            rc = 130
-        elif summary is None:
-            failures.append("the supervisor wrote no summary.json")
-            rc = 2
-        else:
-            rc = exit_code_of(summary)
-            if failures and rc in (0, 130):  # 130: the launcher itself stopped a run that a failure broke
-                rc = 1
-        result = LaunchResult(rc, plan.out_dir, summary, failures, self.history, self.notes)
-        record = {"returncode": rc, "restart": plan.restart, "max_restarts": plan.max_restarts,
-                  "aborted": self.aborted, "failures": failures, "events": self.history}  # fmt: skip
-        try:
-            (plan.out_dir / "launcher.json").write_text(json.dumps(record, indent=2) + "\n")
-        except OSError as exc:
-            failures.append(f"cannot write {plan.out_dir / 'launcher.json'}: {exc.strerror}")
+        """The launch's outcome (and launcher.json), once every child has stopped."""
+        outcome = Outcome(self.aborted, self.stop_requested.is_set(), self.history, self.notes)
+        result = launch_result(self.plan, list(self.children.values()), outcome)
         self.own_log.close()
         return result
-
-    def recovered(self) -> dict[str, Any] | None:
-        """The results rebuilt from the supervisor's stream, if it died with one on disk."""
-        if not (self.plan.out_dir / "stream").is_dir():
-            return None
-        try:
-            from swarm.runtime.recording.recovery import recover
-
-            summary = recover(self.plan.out_dir)
-        except ImportError:
-            return None
-        except (SwarmError, OSError, ValueError) as exc:
-            self.notes.append(f"the supervisor's stream could not be recovered: {exc}")
-            return None
-        self.notes.append("the supervisor wrote no results: rebuilt from its stream on disk (swarm recover)")
-        return summary
 
 
 def launch(plan: Plan, *, status: bool = True, console: Console | None = None) -> LaunchResult:
     if plan.restart not in RESTART_POLICIES:
         raise ValueError(f"restart policy {plan.restart!r}: must be one of {', '.join(RESTART_POLICIES)}")
     return _Launch(plan, console or Console()).run(status)
-
-
-def _stop_all(children: list[Child], grace_s: float = 15.0) -> None:
-    """SIGTERM to the supervisor first (it writes its recording and stops the agents), then the
-    agents; the dashboard stops by itself once the supervisor said stop, else it gets SIGTERM."""
-    for c in children:
-        c.restart_at = None
-        if c.name == "dashboard" or c.proc.poll() is not None:
-            continue
-        c.expected_stop = True
-        c.proc.send_signal(signal.SIGTERM)
-        if c.name == "supervisor":
-            try:
-                c.proc.wait(timeout=grace_s)
-            except subprocess.TimeoutExpired:
-                pass
-    for c in children:
-        if c.name == "dashboard" and c.proc.poll() is None:
-            try:
-                c.proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                c.expected_stop = True
-                c.proc.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    for c in children:
-        try:
-            c.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            c.proc.kill()
-            c.proc.wait()
-        c.log.close()

@@ -1,12 +1,15 @@
 """An agent node: B robots (one in `swarm agent`, many in `swarm host`) on the bus.
 
-One tick, for all B robots at once (swarm/core/step.py):
-    neighbour states in (PeerTable) -> observe: own e_i, theta_i^e -> neighbour choice (peers.py)
-    -> act: law, limits, plant step -> states out (one key and publication per robot)
-Lockstep: a Tick grants ticks k .. last; for each, the node publishes its robots' states at t_j,
-waits for the tick-j states of the robots they may couple with, then acts (the supervisor gets
-the states in logs, off the critical path). Realtime: the RealtimeDriver ticks at t_k = k *
-period of the supervisor's mission clock with the freshest states heard.
+One tick, for all B robots at once (swarm/core/step.py; the node's robots: robots.py):
+    neighbour states in (inlet.py, PeerTable) -> observe: own e_i, theta_i^e (fleet.py) -> neighbour
+    choice (peers.py) -> act: law, limits, plant step (fleet.py) -> states out (outlet.py)
+Lockstep (lockstep.py): a Tick grants ticks k .. last; for each, the node publishes its robots'
+states at t_j, waits at the barrier (barrier.py) for the tick-j states of the robots they may
+couple with, then acts (the supervisor gets the states in logs, off the critical path). Realtime
+(realtime.py): the RealtimeDriver ticks at t_k = k * period of the supervisor's mission clock
+with the freshest states heard. This module: the node's own inbound (reference, tick, clock,
+control, liveliness; every payload through protocol/admission.py), adoption, the supervisor's
+absence, and the two timing modes. Every wait goes through the injected LocalClock.
 Each robot keeps its own key, liveliness token, neighbour set and perturbation queryable; robots
 of one host hear each other through the bus like any other.
 """
@@ -14,27 +17,22 @@ of one host hear each other through the bus like any other.
 from __future__ import annotations
 
 import asyncio
-import functools
+import contextlib
 import logging
 from dataclasses import dataclass
 
-import numpy as np
-
-from swarm.exceptions import SwarmError
 from swarm.runtime import heap
 from swarm.runtime.bus import Bus, Sample
 from swarm.runtime.clock import LocalClock, MissionClock, RealClock
 from swarm.runtime.node.drivers import RealtimeDriver, run_lockstep
-from swarm.runtime.node.joining import AgentRefused, fetch_reference, refuse_duplicates
+from swarm.runtime.node.joining import AgentRefused, fetch_reference, refuse_duplicates, view_of
 from swarm.runtime.node.peers import PeerTable
 from swarm.runtime.node.robots import Robots
-from swarm.runtime.protocol.cadence import PEER_TIMEOUT_PERIODS, PEER_TIMEOUT_S
-from swarm.runtime.protocol.formation import FormationView, runtime_refusal
-from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.admission import Inbound
+from swarm.runtime.protocol.formation import FormationView
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import Clock, Control, Event, Reference, Tick, encode
-from swarm.runtime.protocol.trust import control_problem, reference_problem, tick_problem
-from swarm.scenario import parse_scenario_json
+from swarm.runtime.protocol.trust import control_problem, tick_problem
 
 log = logging.getLogger("swarm.agent")
 #: Lockstep windows held before the node takes them (the supervisor sends one per half window).
@@ -64,10 +62,7 @@ class AgentNode:
         options: AgentOptions = AgentOptions(),
         clock: LocalClock | None = None,
     ) -> None:
-        self.bus = bus
-        self.keys = Keys(formation)
-        self.ids = ids
-        self.options = options
+        self.bus, self.keys, self.ids, self.options = bus, Keys(formation), ids, options
         self.local = clock or RealClock()
         self.mission = MissionClock(self.local.now)
         self.inbound = Inbound(self.local.now)
@@ -78,7 +73,6 @@ class AgentNode:
         self.next_k = 0
         self.supervisor_lost_at: float | None = None
         self.halted = False
-        self._slowest_wait = 0.0
         self.done = False
         self.stop_for_run: str | None = None
         self.changed = asyncio.Event()
@@ -86,8 +80,8 @@ class AgentNode:
         self.view: FormationView | None = None
         self.robots: Robots | None = None
         self.peers = PeerTable()
+        self.handles = contextlib.ExitStack()  # the node's own subscriptions (its robots': Robots.close)
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._waiter: asyncio.Future[bool] | None = None
 
     # ---- inbound: callbacks may run on Zenoh's threads; everything is handed to the loop ----
 
@@ -184,18 +178,17 @@ class AgentNode:
     # ---- setup ----
 
     def _declare(self) -> None:
-        k, bus = self.keys, self.bus
-        bus.subscribe(k.reference, lambda s: self._soon(self._on_reference, s.payload))
-        bus.subscribe(k.tick, lambda s: self._soon(self._on_tick, s.payload))
-        bus.subscribe(k.clock, lambda s: self._soon(self._on_clock, s.payload, self.local.now()))
-        bus.subscribe(k.control, lambda s: self._soon(self._on_control, s.payload))
-        bus.watch_alive(k.all_alive, lambda s: self._soon(self._on_alive, s))
-        bus.watch_alive(k.supervisor_alive, lambda s: self._soon(self._on_supervisor, s))
+        k, bus, on = self.keys, self.bus, self.handles.enter_context
+        on(bus.subscribe(k.reference, lambda s: self._soon(self._on_reference, s.payload)))
+        on(bus.subscribe(k.tick, lambda s: self._soon(self._on_tick, s.payload)))
+        on(bus.subscribe(k.clock, lambda s: self._soon(self._on_clock, s.payload, self.local.now())))
+        on(bus.subscribe(k.control, lambda s: self._soon(self._on_control, s.payload)))
+        on(bus.watch_alive(k.all_alive, lambda s: self._soon(self._on_alive, s)))
+        on(bus.watch_alive(k.supervisor_alive, lambda s: self._soon(self._on_supervisor, s)))
 
     async def _fetch_reference(self) -> Reference:
-        ref = await fetch_reference(
-            self.bus, self.keys, self.ids, self.options.reference_timeout_s, self.local.now, self._decode_reference
-        )
+        timeout = self.options.reference_timeout_s
+        ref = await fetch_reference(self.bus, self.keys, self.ids, timeout, self.local, self._decode_reference)
         await refuse_duplicates(self.bus, self.keys, self.ids, ref.alive)
         return ref
 
@@ -203,47 +196,12 @@ class AgentNode:
         self._on_reference(payload)
         return self.pending_reference
 
-    def _view_of(self, msg: Reference) -> FormationView | None:
-        try:
-            scenario = parse_scenario_json(msg.scenario_json, "reference")
-        except SwarmError as exc:
-            log.error("agents %s: rejected reference revision %d: %s", self.ids, msg.revision, exc)
-            self.inbound.drop("bad_reference")
-            return None
-        problem = reference_problem(msg, scenario, self.view.size if self.view else None, self.ids)
-        if problem:
-            log.error("agents %s: rejected %s", self.ids, problem)
-            self.inbound.drop("bad_reference")
-            return None
-        bad = [i for i in self.ids if not 1 <= i <= scenario.size]
-        if bad:
-            raise AgentRefused(f"agent ids {bad} are outside the formation's robots 1..{scenario.size}")
-        period = msg.period_s if msg.period_s > 0 else scenario.dt_s
-        if msg.mode == "realtime" and self.options.period_s:
-            period = self.options.period_s
-        if why := runtime_refusal(scenario):
-            raise AgentRefused(why)
-        view = FormationView(scenario, msg.revision, period, msg.mode)
-        refusal = view.stability_refusal(self.ids, self.options.allow)
-        if refusal:
-            raise AgentRefused(refusal)
-        return view
-
     def _adopt_pending(self) -> None:
         msg, self.pending_reference = self.pending_reference, None
         if msg is None:
             return
-        view = self._view_of(msg)
+        view = view_of(msg, self.view, self.ids, self.options)
         if view is None:
-            return
-        if self.view is not None and view.mode != self.view.mode:
-            log.error(
-                "agents %s: rejected reference %d: mode %s, running %s",
-                self.ids,
-                msg.revision,
-                view.mode,
-                self.view.mode,
-            )
             self.inbound.drop("bad_reference")
             return
         self.view = view
@@ -256,9 +214,8 @@ class AgentNode:
             self.halted = False
         if self.robots is None:
             resume = {a: (x, y, th) for a, x, y, th, _ in msg.resume if a in self.ids}
-            self.robots = Robots(
-                self.bus, self.keys, self.ids, view, self.options, self.mission, self.inbound, self.peers, resume
-            )
+            node = (self.bus, self.keys, self.ids, view, self.options, self.mission, self.inbound, self.peers)
+            self.robots = Robots(*node, resume, self.local)
         else:
             self.robots.retune(view)
         log.info(
@@ -268,8 +225,8 @@ class AgentNode:
     # ---- the two timing modes, one step ----
 
     async def _lockstep_window(self, tick: Tick) -> None:
-        """The granted ticks tick.k .. tick.final, one after the other, each waiting for the tick-j
-        states it couples with; the states go to the supervisor in logs (Robots.flush_log)."""
+        """A Tick granting ticks tick.k .. tick.final: the next one of our run, on the grid (else
+        refused), run by the robots (lockstep.py)."""
         if self.pending_reference is not None and self.pending_reference.revision <= tick.ref_revision:
             self._adopt_pending()
         assert self.robots is not None and self.view is not None and self.run_id is not None
@@ -277,68 +234,14 @@ class AgentNode:
         if problem:
             self.inbound.drop(problem)
             return
-        robots, period = self.robots, self.view.period_s
-        self.peers.live_by_roster(j for j in tick.alive if 1 <= j <= self.view.size and j not in self.ids)
-        later: dict[int, list[tuple[int, float, float]]] = {}
-        for j, agent, dx, dy in tick.later:
-            later.setdefault(j, []).append((agent, dx, dy))
-        # The reference over the window's grid in one call (as the simulator does over its whole grid).
-        desired = robots.core.desired(np.arange(tick.k, tick.final + 1) * period)
-        for j in range(tick.k, tick.final + 1):
-            if self.stop.is_set():
-                break
-            step = tick if j == tick.k else Tick(k=j, t=j * period, perturbations=later.get(j, []), run=tick.run)
-            self.next_k = j + 1
-            obs = robots.begin_lockstep(step, desired, j - tick.k)
-            if robots.missing_at(step):
-                await self._await_peers(step)
-            if self.stop.is_set():
-                break
-            choice = robots.choose_lockstep(step, obs)
-            if robots.two_exchanges and robots.missing_at(step):  # the neighbours' e_j' (swarm/core/step.py)
-                await self._await_peers(step)
-                if self.stop.is_set():
-                    break
-            robots.act_lockstep(step, obs, choice)
-            robots.flush_log(due_only=True)
-        robots.flush_log()
-
-    async def _await_peers(self, tick: Tick) -> None:
-        """Wait for the tick-k states still missing; a peer silent past the timeout (live token, no
-        state: hung) is not waited for on this tick, as the supervisor stops waiting for it too.
-        One future per wait (no tasks): this is on every lockstep tick's critical path."""
-        assert self.robots is not None and self.view is not None
-        timeout = max(PEER_TIMEOUT_S, PEER_TIMEOUT_PERIODS * self.view.period_s, 10 * self._slowest_wait)
-        loop = asyncio.get_running_loop()
-        waiter: asyncio.Future[bool] = loop.create_future()
-        self._waiter = waiter
-        self.robots.arrived = functools.partial(_resolve, waiter, True)
-        timer = loop.call_later(timeout, _resolve, waiter, False)
-        started = self.local.now()
-        try:
-            arrived = await waiter
-        finally:
-            timer.cancel()
-            self._waiter = None
-        if arrived:
-            self._slowest_wait = max(self._slowest_wait, self.local.now() - started)
-        elif not self.stop.is_set():
-            silent = sorted(self.robots.missing_at(tick))
-            log.warning(
-                "agents %s: no tick-%d state from %s within %.3g s: going on without them",
-                self.ids,
-                tick.k,
-                silent,
-                timeout,
-            )
-            for _ in silent:
-                self.inbound.drop("peer_timeout")
+        self.next_k = tick.final + 1
+        await self.robots.lockstep_window(tick, self.stop)
 
     async def _wake_on_stop(self) -> None:
         """A stop ends a wait for peers at once."""
         await self.stop.wait()
-        if self._waiter is not None:
-            _resolve(self._waiter, False)
+        if self.robots is not None:
+            self.robots.barrier.release()
 
     def _realtime_tick(self, k: int, t: float) -> None:
         if self.pending_reference is not None:
@@ -367,10 +270,7 @@ class AgentNode:
     async def _run_realtime(self) -> None:
         while not self.mission.ready and not self.stop.is_set():
             self.changed.clear()
-            try:
-                await asyncio.wait_for(self.changed.wait(), timeout=0.5)
-            except TimeoutError:
-                pass
+            await self.local.wait(self.changed, 0.5)
         if self.stop.is_set():
             return
         assert self.robots is not None
@@ -378,30 +278,31 @@ class AgentNode:
         driver = RealtimeDriver(
             self.local, self.mission, lambda: robots.view.period_s, self._realtime_tick, robots.hold, self.options.phase
         )
-        robots.misses = lambda: driver.misses
+        robots.outlet.misses = lambda: driver.misses
         await driver.run(self.stop)
 
     async def run(self) -> None:
         self._loop = asyncio.get_running_loop()
-        self._declare()
-        self.pending_reference = await self._fetch_reference()
-        self._adopt_pending()
-        if self.robots is None or self.view is None:
-            raise AgentRefused("the supervisor's reference was not valid (see the log)")
-        robots = self.robots
-        robots.declare(self._soon, self._on_perturb, self.local.now)
-        heap.settle()
-        robots.hello()
-        waker = asyncio.ensure_future(self._wake_on_stop())
-        try:
-            if self.view.mode == "lockstep":
-                await run_lockstep(self.ticks, self._lockstep_window, self.stop)
-            else:
-                await self._run_realtime()
-        finally:
-            waker.cancel()
-            self.done = True
-            robots.close()
+        with self.handles:
+            self._declare()
+            self.pending_reference = await self._fetch_reference()
+            self._adopt_pending()
+            if self.robots is None or self.view is None:
+                raise AgentRefused("the supervisor's reference was not valid (see the log)")
+            robots = self.robots
+            robots.declare(self._soon, self._on_perturb, self.local.now)
+            heap.settle()
+            robots.hello()
+            waker = asyncio.ensure_future(self._wake_on_stop())
+            try:
+                if self.view.mode == "lockstep":
+                    await run_lockstep(self.ticks, self._lockstep_window, self.stop)
+                else:
+                    await self._run_realtime()
+            finally:
+                waker.cancel()
+                self.done = True
+                robots.close()
 
 
 async def run_agents(
@@ -422,11 +323,6 @@ async def run_agents(
         if stop is not None:
             watcher.cancel()
     return node
-
-
-def _resolve(waiter: asyncio.Future[bool], value: bool) -> None:
-    if not waiter.done():
-        waiter.set_result(value)
 
 
 async def _relay(src: asyncio.Event, dst: asyncio.Event) -> None:

@@ -19,19 +19,17 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from swarm.core.step import Neighbours, in_range_of
+from swarm.runtime.protocol.admission import Sequences, range_problem
 from swarm.runtime.protocol.messages import AgentState
 
 #: A peer whose latest state is this many max-ages old is forgotten (its next state brings it back).
 FORGET_AFTER = 8
 HISTORY = 8
-#: Largest sequence step accepted from a known peer (a node's seq grows by B robots per tick).
-MAX_SEQ_STEP = 1_000_000
 
 
 @dataclass
 class Peer:
     history: deque[AgentState] = field(default_factory=lambda: deque(maxlen=HISTORY))
-    last_seq: int = -1
 
     @property
     def latest(self) -> AgentState | None:
@@ -62,28 +60,36 @@ class Peer:
 
 
 class PeerTable:
-    """Latest states (a few ticks of history) and liveliness of every robot a node hears."""
+    """Latest states (a few ticks of history) and liveliness of every robot a node hears, and the
+    sequence of each (swarm/runtime/protocol/admission.py: Sequences; a forgotten peer's next state
+    is a new baseline)."""
 
     def __init__(self) -> None:
         self.peers: dict[int, Peer] = {}
         self.alive: set[int] = set()
         self.departed: set[int] = set()  # tokens seen going (and not back)
+        self.sequences = Sequences()
 
     def accept(self, s: AgentState) -> str | None:
-        """File a decoded state; returns a drop reason, "repeat" for a harmless repeat, or None."""
+        """File a state past the window check: the sequence (a restarted sender comes back with a new
+        liveliness epoch: left, then joined), then the ranges; returns a drop reason, "repeat" for
+        a harmless repeat, or None."""
         peer = self.peers.get(s.agent)
         if peer is None:
             peer = self.peers[s.agent] = Peer()
-        latest = peer.history[-1] if peer.history else None
-        if s.seq == peer.last_seq and latest is not None and latest.tick == s.tick:
-            return "repeat"  # a cell crossing puts the same state on both cells
-        if s.seq <= peer.last_seq:
-            return "stale"
-        if peer.last_seq >= 0 and s.seq > peer.last_seq + MAX_SEQ_STEP:
-            return "seq_jump"  # a restarted sender comes back with a new liveliness epoch (left, then joined)
-        peer.last_seq = s.seq
+        problem = self.sequences.problem(s.agent, s.seq) or range_problem(s)
+        if problem == "duplicate":  # a cell crossing puts the same state on both cells
+            latest = peer.history[-1] if peer.history else None
+            return "repeat" if latest is not None and latest.tick == s.tick else "stale"
+        if problem is not None:
+            return problem
+        self.sequences.last[s.agent] = s.seq
         peer.history.append(s)
         return None
+
+    def _forget(self, j: int) -> None:
+        self.peers.pop(j, None)
+        self.sequences.epoch(j)
 
     def joined(self, j: int) -> None:
         self.alive.add(j)
@@ -92,7 +98,7 @@ class PeerTable:
     def left(self, j: int) -> None:
         self.alive.discard(j)
         self.departed.add(j)
-        self.peers.pop(j, None)
+        self._forget(j)
 
     def live_by_roster(self, ids: Iterable[int]) -> None:
         """Lockstep: the supervisor's live agents count as live here too, unless this node saw their
@@ -120,13 +126,13 @@ class PeerTable:
             if t - s.t <= max_age_s:
                 out[j] = s
             elif t - s.t > FORGET_AFTER * max_age_s:
-                del self.peers[j]
+                self._forget(j)
         return out
 
     def forget_silent(self, k: int, ticks: int = 2) -> None:
         """Lockstep, partitioned keys: drop peers not heard for `ticks` ticks (they left our cells)."""
         for j in [j for j, p in self.peers.items() if p.latest is not None and p.latest.tick < k - ticks]:
-            del self.peers[j]
+            self._forget(j)
 
 
 def in_range(

@@ -11,7 +11,7 @@ import logging
 from typing import Any
 
 from swarm.core.plant import Plant
-from swarm.runtime.protocol.inbound import Inbound
+from swarm.runtime.protocol.admission import Inbound
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import Perturb, PerturbAck, encode
 from swarm.runtime.protocol.trust import perturbation_problem

@@ -1,4 +1,5 @@
-"""The supervisor's trust boundary: which agent states it records, and which commands are its own.
+"""The supervisor's layer of the admission path (swarm/runtime/protocol/admission.py): which agent
+states it records, and which commands are its own.
 
 StateIntake takes every state payload before the roster or the recorder sees it, and drops (counting
 by reason, in `dropped`):
@@ -25,72 +26,50 @@ not put (another run's id, or one it never issued) is refused: counted, and publ
 from __future__ import annotations
 
 from collections import Counter, deque
-from typing import Any
 
 import msgspec
 
+from swarm.runtime.protocol.admission import (
+    MAX_SEQ_STEP,
+    SEQ_LIMIT,
+    WINDOW_S,
+    Inbound,
+    RefusalReporter,
+    Sequences,
+    StateAdmission,
+    window_problem,
+)
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import AgentState, Clock, Control, Decoder, Dropped, Tick
 
-MAX_SEQ_STEP = 10**6
-WINDOW_S = 2.0
-SEQ_LIMIT = 2**53
 
-_STATE = Decoder(AgentState)
+class StateIntake(StateAdmission):
+    """The supervisor's admission of states: the ranges at decoding, then the sequence, then the window."""
 
-
-class StateIntake:
     def __init__(self, keys: Keys, size: int, *, max_seq_step: int = MAX_SEQ_STEP, window_s: float = WINDOW_S) -> None:
-        self.keys = keys
-        self.size = size
-        self.max_seq_step = max_seq_step
+        super().__init__(keys, size, Inbound(by="supervisor"))
         self.window_s = window_s
-        self.dropped: Counter[str] = Counter()
-        self.last_seq: dict[int, int] = {}  # per agent, this epoch; absent: no baseline yet
+        self.sequences = Sequences(max_seq_step)
+        self.dropped: Counter[str] = self.inbound.dropped
+        self.last_seq = self.sequences.last  # per agent, this epoch; absent: no baseline yet
+
+    @property
+    def max_seq_step(self) -> int:
+        return self.sequences.max_step
 
     def epoch(self, agent: int) -> None:
         """The agent's liveliness token went or came back: its next state starts a new sequence."""
-        self.last_seq.pop(agent, None)
-
-    def decode(self, key: str, payload: bytes) -> AgentState | None:
-        """The state in a payload from `key`, or None (counted) if unusable whatever the time."""
-        return self.decode_from(self.keys.agent_of(key), payload)
-
-    def decode_from(self, sender: int | None, payload: bytes) -> AgentState | None:
-        """As decode, for a payload known to come from agent `sender` (a StateLog's states)."""
-        try:
-            s: AgentState = _STATE.decode(payload)
-        except Dropped as exc:
-            self.dropped[exc.reason] += 1
-            return None
-        if sender is None or s.agent != sender or not 1 <= s.agent <= self.size:
-            reason = "unknown_sender"
-        elif not 0 <= s.seq < SEQ_LIMIT:
-            reason = "seq_range"
-        elif s.tick < -1:
-            reason = "tick_range"
-        else:
-            return s
-        self.dropped[reason] += 1
-        return None
+        self.sequences.epoch(agent)
 
     def admit(self, s: AgentState, now: float | None, last_tick: int | None = None) -> bool:
         """Whether to record s, at supervisor mission time `now` (None: not known yet, no time check)
         with ticks up to `last_tick` issued (lockstep; None: no tick check). True moves the sequence."""
-        agent, seq = s.agent, s.seq
-        last = self.last_seq.get(agent)
-        reason = None  # this runs for every state: the common case in a lookup and a few comparisons
-        if last is not None and (seq <= last or seq - last > self.max_seq_step):
-            reason = "duplicate" if seq == last else "stale" if seq < last else "seq_jump"
-        elif s.tick >= 0:
-            if (last_tick is not None and s.tick > last_tick) or (now is not None and s.t > now + self.window_s):
-                reason = "future"
-            elif s.t < -self.window_s:
-                reason = "past"
+        w = self.window_s
+        reason = self.sequences.problem(s.agent, s.seq) or window_problem(s, now, w, last_tick, behind_s=w)
         if reason is not None:
-            self.dropped[reason] += 1
+            self.inbound.drop(reason)
             return False
-        self.last_seq[agent] = seq
+        self.sequences.last[s.agent] = s.seq
         return True
 
     def take(self, key: str, payload: bytes, now: float | None, last_tick: int | None = None) -> AgentState | None:
@@ -132,31 +111,11 @@ class OwnMessages:
         return f"forged-{kind}", ("other run" if getattr(msg, "run", "") != self.run else "not issued")
 
 
-class Refusals:
-    """Refused commands by reason; an event's worth at most once per reason per every_s."""
+class Refusals(RefusalReporter):
+    """Refused commands by reason; an event's worth (by "supervisor") at most once per reason per every_s."""
 
     def __init__(self, every_s: float = 1.0) -> None:
-        self.every_s = every_s
-        self.counts: Counter[str] = Counter()
-        self._pending: dict[str, tuple[int, dict[str, Any]]] = {}
-        self._last: dict[str, float] = {}
-
-    def note(self, reason: str, now: float, **detail: Any) -> dict[str, Any] | None:
-        """Count one refusal; the event detail to publish now, or None (held for `due`)."""
-        self.counts[reason] += 1
-        n, _ = self._pending.get(reason, (0, {}))
-        self._pending[reason] = (n + 1, detail)
-        return self._emit(reason, now) if now - self._last.get(reason, -1e300) >= self.every_s else None
-
-    def due(self, now: float, force: bool = False) -> list[dict[str, Any]]:
-        """Details of the held refusals whose interval has passed (all of them with force)."""
-        ready = [r for r in self._pending if force or now - self._last.get(r, -1e300) >= self.every_s]
-        return [self._emit(r, now) for r in ready]
-
-    def _emit(self, reason: str, now: float) -> dict[str, Any]:
-        n, detail = self._pending.pop(reason)
-        self._last[reason] = now
-        return {"by": "supervisor", "reason": reason, "count": n, **detail}
+        super().__init__("supervisor", every_s)
 
 
 __all__ = ["MAX_SEQ_STEP", "SEQ_LIMIT", "WINDOW_S", "OwnMessages", "Refusals", "StateIntake"]

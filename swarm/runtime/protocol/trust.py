@@ -1,7 +1,8 @@
-"""Trust boundaries of an agent node: what an inbound message must satisfy before it is used.
+"""What an agent node's inbound commands must satisfy before they are used: a reference, a tick, a
+control message, a perturbation request (states: swarm/runtime/protocol/admission.py).
 
 Each check returns None (accept) or the drop reason it is counted under. Decoding (well-formed,
-right schema, finite numbers) happens before, in swarm/runtime/protocol/messages.py's Decoder.
+right schema, finite numbers) happens before, in admission.Inbound.decode.
 """
 
 from __future__ import annotations
@@ -9,15 +10,10 @@ from __future__ import annotations
 import math
 
 from swarm.runtime.protocol.cadence import MAX_WINDOW
-from swarm.runtime.protocol.messages import AgentState, Control, Perturb, Reference, Tick
+from swarm.runtime.protocol.messages import Control, Perturb, Reference, Tick
 from swarm.scenario import Scenario
 
 MODES = ("lockstep", "realtime")
-#: Realtime: a state stamped further ahead of our mission time than this is from a forger or a
-#: broken clock (latency only ever makes states late).
-FUTURE_S = 0.5
-#: Lockstep: states of ticks further ahead than this are not from a peer in step with us.
-AHEAD_TICKS = 2
 #: Longest period a reference may ask for.
 MAX_PERIOD_S = 10.0
 
@@ -51,19 +47,6 @@ def tick_problem(msg: Tick, run: str, expected_k: int, period_s: float) -> str |
 
 def control_problem(msg: Control, run: str) -> str | None:
     return None if msg.run == run else "foreign_run"
-
-
-def state_problem(msg: AgentState, mode: str, now_t: float | None, current_k: int, period_s: float) -> str | None:
-    """A neighbour state from too far in the future (it would look fresh for ever)."""
-    if mode == "lockstep":
-        if msg.tick > current_k + AHEAD_TICKS:
-            return "future"
-        if msg.tick >= 0 and abs(msg.t - msg.tick * period_s) > 1e-6 + 1e-9 * abs(msg.t):
-            return "off_grid"
-        return None
-    if now_t is not None and msg.t > now_t + FUTURE_S:
-        return "future"
-    return None
 
 
 def perturbation_problem(msg: Perturb, now_t: float, end_t: float, max_m: float) -> str | None:

@@ -1,56 +1,33 @@
-"""Neighbour listings kept sparse: what robots listed at a tick, as sorted flat indices.
+"""The recorder's neighbour listings, kept sparse: what the robots listed at each tick, as sorted
+flat indices.
 
 A tick's *listing* is the sorted int array of flat indices i * N + j (0-based) of "robot i listed
-robot j at that tick", each once; the mutual graph (an edge where both ends listed each other)
-and the edge events between ticks are computed from it without an (N, N) array. A Run's
-adjacency past swarm.core.metrics.LARGE_N robots is a SparseAdjacency of such entries, one per
-sample. Sparse because dense is too big: a thousand robots' 900 ticks as a (ticks, N, N) bool
-array would be 900 MB, where their listings are a few thousand entries a tick.
+robot j at that tick", each once (swarm.core.graph's listing form); the mutual graph and the edge
+events between ticks are computed from it by swarm.core.graph without an (N, N) array. Sparse
+because dense is too big: a thousand robots' 900 ticks as a (ticks, N, N) bool array would be
+900 MB, where their listings are a few thousand entries a tick.
 
-Pure functions of arrays (numpy only); swarm.runtime.recording.recorder keeps the listings and calls them.
+A neighbour list is kept as it came, per tick and robot, and a tick's lists are folded into its
+listing when something reads the tick, or every FOLD_EVERY lists.
 """
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Iterator, Mapping, Sequence
 from itertools import chain
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.core.graph import BoolArray
+from swarm.core.graph import BoolArray, SparseAdjacency, edge_keys, listed_both, mutual_entries
+from swarm.core.metrics import LARGE_N
 
-
-def edge_key_events(
-    t: float, before: NDArray[np.int64] | None, after: NDArray[np.int64], n: int
-) -> list[dict[str, Any]]:
-    """swarm.core.graph.pair_events between two edge sets given as sorted flat indices i * n + j
-    (i < j): the same events in the same order, without a set of tuples per tick."""
-    if before is None:
-        before = np.empty(0, dtype=np.int64)
-    if before.size == after.size and np.array_equal(before, after):
-        return []
-    added = after[~sorted_contains(before, after)]
-    removed = before[~sorted_contains(after, before)]
-    a_i, a_j = np.divmod(added, n)
-    r_i, r_j = np.divmod(removed, n)
-    return [
-        {"t": t, "kind": "edge-added", "agents": [i + 1, j + 1]}
-        for i, j in zip(a_i.tolist(), a_j.tolist(), strict=True)
-    ] + [
-        {"t": t, "kind": "edge-removed", "agents": [i + 1, j + 1]}
-        for i, j in zip(r_i.tolist(), r_j.tolist(), strict=True)
-    ]
-
-
-def sorted_contains(haystack: NDArray[np.int64], needles: NDArray[np.int64]) -> NDArray[np.bool_]:
-    """Whether each of needles is in the sorted array haystack."""
-    if not haystack.size:
-        return np.zeros(needles.shape, dtype=bool)
-    at = np.minimum(np.searchsorted(haystack, needles), haystack.size - 1)
-    return np.asarray(haystack[at] == needles)
+#: Neighbour lists kept as they came (not yet folded into their ticks' listings) at most.
+FOLD_EVERY = 8192
+#: The largest N x N of the lookup table listed_both is given (16 MB: 4096 robots).
+SCRATCH_MAX = 2**24
 
 
 def fold_listing(
@@ -78,71 +55,107 @@ def fold_listing(
     return keys[np.concatenate(([True], keys[1:] != keys[:-1]))] if keys.size else keys
 
 
-def listed_both(keys: NDArray[np.int64], n: int, scratch: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
-    """For each entry i * n + j of a sorted listing, whether j listed i too (i listed i: True).
-    With `scratch`, n * n False values (left so), the reverse entries are looked up in it: a few
-    thousand in ~0.05 ms, where a binary search of each costs ~1 ms."""
-    if not keys.size:
-        return np.zeros(0, dtype=bool)
-    i, j = np.divmod(keys, n)
-    reverse = j * n + i
-    if scratch is not None:
-        scratch[keys] = True
-        both = scratch[reverse]
-        scratch[keys] = False
-        return both
-    return sorted_contains(keys, reverse)
+class Listings:
+    """What each of n robots listed at each of `steps` ticks (see the module docstring)."""
 
+    def __init__(self, steps: int, n: int) -> None:
+        self.steps, self.n = steps, n
+        self._key = np.dtype(np.int32) if n * n < 2**31 else np.dtype(np.int64)
+        # _listed[k]: tick k's listing; _new[k][i]: robot i's ids (1-based, as received) not yet in it.
+        self._listed: list[NDArray[np.int64] | None] = [None] * steps
+        self._new: dict[int, dict[int, Sequence[int]]] = {}
+        self._unfolded = 0
+        self._scratch = np.zeros(n * n, dtype=bool) if n * n <= SCRATCH_MAX else None  # for listed_both
 
-def mutual_entries(keys: NDArray[np.int64], n: int, scratch: NDArray[np.bool_] | None = None) -> NDArray[np.int64]:
-    """The flat indices i * n + j of swarm.core.graph.mutual(listing) from a sorted listing (both
-    orders of each edge; a robot that listed itself: its diagonal entry, as mutual gives it)."""
-    return keys[listed_both(keys, n, scratch)]
+    def put(self, k: int, i: int, neighbours: Sequence[int]) -> None:
+        """Robot i's neighbour ids at tick k (replacing an earlier list of the same tick)."""
+        new = self._new.get(k)
+        if new is None:
+            new = self._new[k] = {}
+        new[i] = neighbours
+        self._unfolded += 1
+        if self._unfolded >= FOLD_EVERY:
+            self.fold()
 
+    def fold(self, first: int = 0, last: int | None = None) -> None:
+        """Fold the neighbour lists received for ticks first .. last (None: all) into the listings."""
+        due = [k for k in self._new if first <= k and (last is None or k <= last)]
+        for k in due:
+            rows = self._new.pop(k)
+            self._unfolded -= len(rows)
+            self._listed[k] = fold_listing(self._listed[k], rows, self.n).astype(self._key, copy=False)
 
-class SparseAdjacency:
-    """A (T, N, N) bool adjacency held as each sample's true entries (flat indices i * N + j), not
-    T x N x N bytes: Run.adjacency of a large recording (a thousand robots' 900 ticks: 900 MB dense).
+    def keys(self, k: int) -> NDArray[np.int64]:
+        """Tick k's listing (folded), as int64 flat indices i * n + j."""
+        k = range(self.steps)[k]  # negative ticks count from the end, as an array's index would
+        self.fold(k, k)
+        keys = self._listed[k]
+        return np.empty(0, dtype=np.int64) if keys is None else keys.astype(np.int64, copy=False)
 
-    What swarm.io.results asks of it past LARGE_N robots is answered as a dense array would:
-    a[k] is sample k's (N, N) array (built then), np.sum(a, axis=(-1, -2)) counts each sample's
-    entries; anything else (slices, np.asarray, other reductions) goes through the dense form.
-    """
+    def _dense(self, keys: NDArray[np.int64]) -> BoolArray:
+        out = np.zeros(self.n * self.n, dtype=bool)
+        out[keys] = True
+        return out.reshape(self.n, self.n)
 
-    ndim = 3
-    dtype = np.dtype(bool)
+    def listing(self, k: int) -> BoolArray:
+        """(N, N): what each robot listed at tick k (i used j; ids outside 1 .. N left out)."""
+        return self._dense(self.keys(k))
 
-    def __init__(self, n: int, entries: Sequence[NDArray[np.integer[Any]]]) -> None:
-        self.n = n
-        self.entries = list(entries)
-        self.shape = (len(self.entries), n, n)
+    def mutual_keys(self, k: int) -> NDArray[np.int64]:
+        return mutual_entries(self.keys(k), self.n, self._scratch)
 
-    def __len__(self) -> int:
-        return len(self.entries)
+    def mutual(self, k: int) -> BoolArray:
+        """The communication graph of tick k: the edges both ends listed."""
+        return self._dense(self.mutual_keys(k))
 
-    def __getitem__(self, key: Any) -> BoolArray:
-        if isinstance(key, (int, np.integer)):
-            out = np.zeros(self.n * self.n, dtype=bool)
-            out[self.entries[range(len(self))[operator.index(key)]]] = True
-            return out.reshape(self.n, self.n)
-        if isinstance(key, slice):
-            ticks = range(len(self))[key]
-            out = np.zeros((len(ticks), self.n, self.n), dtype=bool)
-            for row, k in enumerate(ticks):
-                out[row].reshape(-1)[self.entries[k]] = True
-            return out
-        return np.asarray(self)[key]
+    def edge_keys(self, k: int) -> NDArray[np.int64]:
+        """Tick k's undirected edges (i < j, 0-based) as sorted i * n + j."""
+        return edge_keys(self.mutual_keys(k), self.n)
 
-    def __iter__(self) -> Iterator[BoolArray]:
-        return (self[k] for k in range(len(self)))
+    def one_sided(self) -> Iterator[tuple[int, NDArray[np.int64]]]:
+        """(k, the entries i * n + j of tick k where i listed j and j did not list i), every tick."""
+        self.fold()
+        for k, keys in enumerate(self._listed):
+            if keys is not None and keys.size:
+                wide = keys.astype(np.int64, copy=False)
+                yield k, wide[~listed_both(wide, self.n, self._scratch)]
 
-    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
-        out = self[:]
-        return out if dtype is None else out.astype(dtype)
+    def adjacency(self, ticks: int) -> BoolArray | SparseAdjacency:
+        """Run.adjacency of ticks 0 .. ticks - 1: the mutual graphs, (ticks, N, N). Dense up to
+        LARGE_N robots; above, a SparseAdjacency (each tick's (N, N) built when indexed), which is
+        all the results need there (swarm.results goes per sample past LARGE_N)."""
+        self.fold()
+        entries = [self.mutual_keys(k) for k in range(ticks)]
+        if self.n > LARGE_N:
+            return SparseAdjacency(self.n, entries)
+        return np.asarray(SparseAdjacency(self.n, entries))
 
-    def sum(self, axis: Any = None, dtype: Any = None, out: Any = None, keepdims: bool = False, **kw: Any) -> Any:
-        axes = (axis,) if isinstance(axis, int) else tuple(axis) if axis is not None else None
-        if axes is not None and sorted(a % 3 for a in axes) == [1, 2] and out is None and not keepdims and not kw:
-            counts = np.array([e.size for e in self.entries], dtype=np.int_)
-            return counts if dtype is None else counts.astype(dtype)
-        return np.asarray(self).sum(axis=axis, dtype=dtype, out=out, keepdims=keepdims, **kw)
+    def write_csv(
+        self,
+        path: Path,
+        has_input: NDArray[np.bool_],
+        cells: Mapping[tuple[int, int], tuple[int, int]],
+        period_s: float,
+    ) -> None:
+        """neighbours.csv: t,agent,neighbours,cell, a row per robot and tick it sent an input for
+        (`has_input` (steps, n)).
+
+        neighbours: the space-separated ids agent coupled with at tick t; cell: "cx cy", the cell
+        it listened around at t (`cells` (tick, index) -> cell: partitioned key space only, else empty).
+        """
+        self.fold()
+        n = self.n
+        with path.open("w") as fh:
+            fh.write("t,agent,neighbours,cell\n")
+            for k in np.flatnonzero(has_input.any(axis=1)).tolist():
+                keys = self.keys(k)
+                rows, cols = np.divmod(keys, n)
+                ids = (cols + 1).astype(str).tolist()
+                bounds = np.searchsorted(rows, np.arange(n + 1)).tolist()  # robot i's ids: [bounds[i], bounds[i + 1])
+                t = f"{k * period_s:.9f}"
+                lines = []
+                for i in np.flatnonzero(has_input[k]).tolist():
+                    c = cells.get((k, i))
+                    cell = f"{c[0]} {c[1]}" if c else ""
+                    lines.append(f"{t},{i + 1},{' '.join(ids[bounds[i] : bounds[i + 1]])},{cell}\n")
+                fh.write("".join(lines))

@@ -11,7 +11,8 @@ the arrays in one struct.pack_into each, and the neighbour list is kept as it ca
 robot; a tick's lists are folded into its listing (the sorted flat indices i * N + j of "i listed
 j", 0-based, ids outside 1..N left out) when something reads the tick, or every few thousand
 states. No (ticks, N, N) array is held: a thousand robots' 900 ticks would be 900 MB of them.
-The listings' functions and SparseAdjacency are in swarm.runtime.recording.listings.
+The listings are kept by swarm.runtime.recording.listings; mutual edges, components and edge
+events are swarm.core.graph's.
 """
 
 from __future__ import annotations
@@ -24,17 +25,15 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_array
-from scipy.sparse.csgraph import connected_components
 
 from swarm.core.geometry import wrap_angle
-from swarm.core.graph import BoolArray
-from swarm.core.metrics import LARGE_N, closest_pair, formation_index, lyapunov_on_edges
+from swarm.core.graph import BoolArray, SparseAdjacency, edge_key_events
 from swarm.core.run import Run, forward_fill
 from swarm.core.schedule import steps_in
-from swarm.io.results import atomic_write, summarise, write_results
+from swarm.results import atomic_write, summarise, write_results
 from swarm.runtime.protocol.messages import AgentState, Metrics
-from swarm.runtime.recording.listings import SparseAdjacency, edge_key_events, fold_listing, listed_both, mutual_entries
+from swarm.runtime.recording import live
+from swarm.runtime.recording.listings import Listings
 from swarm.scenario import Scenario
 from swarm.scenario.conditions import Violation
 
@@ -52,10 +51,6 @@ class NotWritten(OSError):
 #: its tick, (v, omega) of its input tick.
 _AT_TICK = struct.Struct("6d")
 _INPUT = struct.Struct("2d")
-#: Neighbour lists kept as they came (not yet folded into their ticks' listings) at most.
-FOLD_EVERY = 8192
-#: The largest N x N of the lookup table listed_both is given (16 MB: 4096 robots).
-SCRATCH_MAX = 2**24
 
 
 class Recorder:
@@ -85,13 +80,7 @@ class Recorder:
         self._w_has = self.has_input.reshape(-1).data
         self._w_active = None if self.safety_active is None else self.safety_active.reshape(-1).data
         self._w_feasible = None if self.safety_feasible is None else self.safety_feasible.reshape(-1).data
-        # listed[k]: what robots listed at input tick k, as sorted flat indices i * n + j (i used j);
-        # _listed_new[k][i]: robot i's neighbour ids (1-based, as received) not yet folded into listed[k].
-        self._key = np.dtype(np.int32) if n * n < 2**31 else np.dtype(np.int64)
-        self._listed: list[NDArray[np.int64] | None] = [None] * t
-        self._listed_new: dict[int, dict[int, Sequence[int]]] = {}
-        self._unfolded = 0
-        self._scratch = np.zeros(n * n, dtype=bool) if n * n <= SCRATCH_MAX else None  # for listed_both
+        self.listings = Listings(t, n)  # what robots listed at each input tick (i used j)
         self.last_seq = [0] * n  # Python ints: a sequence number never overflows an array
         self.seq_gaps = [0] * n
         self.last_of_run: dict[int, AgentState] = {}  # each agent's last state of the run received
@@ -104,12 +93,12 @@ class Recorder:
         self._reported_drops: dict[int, int] = {}
         self.completed = -1
         self._edges: NDArray[np.int64] | None = None  # the mutual graph of the last complete tick (edge_keys)
-        self._gains = scenario.formation_gains()
+        self.gains = scenario.formation_gains()
 
     def retune(self, scenario: Scenario) -> None:
         """A new reference or gains from now on (metrics use the gains in force)."""
         self.scenario = scenario
-        self._gains = scenario.formation_gains()
+        self.gains = scenario.formation_gains()
 
     def new_epoch(self, agent: int) -> None:
         """The agent restarted (a new liveliness token): its sequence numbers start again."""
@@ -167,129 +156,47 @@ class Recorder:
                 self.applied[k, i] = s.input_applied
             if self._w_active is not None and self._w_feasible is not None:
                 self._w_active[at], self._w_feasible[at] = s.safety_active, s.safety_feasible
-            new = self._listed_new.get(k)
-            if new is None:
-                new = self._listed_new[k] = {}
-            new[i] = s.neighbours  # replaces an earlier state's list of the same tick
+            self.listings.put(k, i, s.neighbours)  # replaces an earlier state's list of the same tick
             if k > self.last_input_tick[i]:
                 self.last_input_tick[i] = k
-            self._unfolded += 1
-            if self._unfolded >= FOLD_EVERY:
-                self._fold()
-
-    def _fold(self, first: int = 0, last: int | None = None) -> None:
-        """Fold the neighbour lists received for ticks first .. last (None: all) into the listings."""
-        due = [k for k in self._listed_new if first <= k and (last is None or k <= last)]
-        for k in due:
-            rows = self._listed_new.pop(k)
-            self._unfolded -= len(rows)
-            self._listed[k] = fold_listing(self._listed[k], rows, self.n).astype(self._key, copy=False)
-
-    def _listing(self, k: int) -> NDArray[np.int64]:
-        """listed[k] (folded), as int64 flat indices i * n + j."""
-        k = range(self.steps)[k]  # negative ticks count from the end, as an array's index would
-        self._fold(k, k)
-        keys = self._listed[k]
-        return np.empty(0, dtype=np.int64) if keys is None else keys.astype(np.int64, copy=False)
 
     def listing(self, k: int) -> BoolArray:
         """(N, N): what each robot listed at tick k (i used j; ids outside 1 .. N left out)."""
-        out = np.zeros(self.n * self.n, dtype=bool)
-        out[self._listing(k)] = True
-        return out.reshape(self.n, self.n)
+        return self.listings.listing(k)
 
     def mutual(self, k: int) -> BoolArray:
         """The communication graph of tick k: the edges both ends listed."""
-        out = np.zeros(self.n * self.n, dtype=bool)
-        out[mutual_entries(self._listing(k), self.n, self._scratch)] = True
-        return out.reshape(self.n, self.n)
-
-    def _edge_keys(self, k: int) -> NDArray[np.int64]:
-        """Tick k's undirected edges (i < j, 0-based) as sorted i * n + j: what
-        swarm.core.graph.mutual_pairs gives of its listing, in sorted order."""
-        both = mutual_entries(self._listing(k), self.n, self._scratch)
-        i, j = np.divmod(both, self.n)
-        return both[i < j]
+        return self.listings.mutual(k)
 
     def complete(self, k: int) -> list[dict[str, Any]]:
         """Mark ticks up to k complete; return the edge events they produced."""
         out: list[dict[str, Any]] = []
         last = min(k, self.steps - 1)
-        self._fold(self.completed + 1, last)
+        self.listings.fold(self.completed + 1, last)
         while self.completed < last:
             self.completed += 1
-            edges = self._edge_keys(self.completed)  # O(edges): N x N scans cost ms at N = 1000
+            edges = self.listings.edge_keys(self.completed)  # O(edges): N x N scans cost ms at N = 1000
             out += edge_key_events(self.completed * self.period_s, self._edges, edges, self.n)
             self._edges = edges
         self.events.extend(out)
         return out
 
     def snapshot(self, k: int) -> dict[str, Any]:
-        """Live metrics at tick k from what has arrived (agents without data are left out). On the
-        graph's edges and all pairs' distances once (pdist): a thousand robots cost a few ms, not the
-        N x N arrays' hundreds (the results' metrics are computed from the whole run at the end)."""
-        k = max(0, min(k, self.steps - 1))
-        have = ~np.isnan(self.q[k, :, 0])
-        idx = np.flatnonzero(have)
-        l = self.scenario.reference.shape.evaluate(np.array([k * self.period_s])).l[0]
-        i_e, j_e = np.divmod(self._edge_keys(k), self.n)
-        edges = list(zip(i_e.tolist(), j_e.tolist(), strict=True))  # sorted
-        local = np.full(self.n, -1)
-        local[idx] = np.arange(idx.size)
-        pairs = np.array([(local[i], local[j]) for i, j in edges if have[i] and have[j]], dtype=np.int64)
-        pairs = pairs.reshape(-1, 2)
-        a, b = np.concatenate((pairs[:, 0], pairs[:, 1])), np.concatenate((pairs[:, 1], pairs[:, 0]))
-        i_val = float(formation_index(self.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
-        law, g = self.scenario.law, self._gains
-        c_pair = g.pair_sigma[idx[a], idx[b]]
-        e, th = self.e[k, idx], self.theta_e[k, idx]
-        v_val = lyapunov_on_edges(law, e, th, g.c_e[idx], a, b, c_pair) if idx.size else 0.0
-        comps = component_count(idx.size, pairs) if idx.size else 0
-        d_min, pair = closest_pair(self.q[k, idx, :2])
-        return {
-            "min_distance_m": d_min,
-            "min_pair": [int(idx[j]) + 1 for j in pair],
-            "t": k * self.period_s,
-            "tick": k,
-            "I": i_val,
-            "V": v_val,
-            "components": comps,
-            "edges": [(i + 1, j + 1) for i, j in edges],
-            "e_norm": {str(i + 1): float(np.linalg.norm(self.e[k, i])) for i in idx},
-        }
+        """Live metrics at tick k from what has arrived (swarm.runtime.recording.live.snapshot)."""
+        return live.snapshot(self, k)
+
+    def metrics(self, k: int, alive: Collection[int], dropped_by_supervisor: Mapping[str, int], mode: str) -> Metrics:
+        """The live Metrics message of tick k (swarm.runtime.recording.live.metrics)."""
+        return live.metrics(self, k, alive, dropped_by_supervisor, mode)
 
     def write_neighbours(self, path: Path) -> None:
-        """neighbours.csv: t,agent,neighbours,cell.
-
-        neighbours: the space-separated ids agent coupled with at tick t; cell: "cx cy", the cell
-        it listened around at t (partitioned key space only, else empty).
-        """
-        self._fold()
-        n = self.n
-        with path.open("w") as fh:
-            fh.write("t,agent,neighbours,cell\n")
-            for k in np.flatnonzero(self.has_input.any(axis=1)).tolist():
-                keys = self._listing(k)
-                rows, cols = np.divmod(keys, n)
-                ids = (cols + 1).astype(str).tolist()
-                bounds = np.searchsorted(rows, np.arange(n + 1)).tolist()  # robot i's ids: [bounds[i], bounds[i + 1])
-                t = f"{k * self.period_s:.9f}"
-                lines = []
-                for i in np.flatnonzero(self.has_input[k]).tolist():
-                    c = self.cells.get((k, i))
-                    cell = f"{c[0]} {c[1]}" if c else ""
-                    lines.append(f"{t},{i + 1},{' '.join(ids[bounds[i] : bounds[i + 1]])},{cell}\n")
-                fh.write("".join(lines))
+        """neighbours.csv (Listings.write_csv)."""
+        self.listings.write_csv(path, self.has_input, self.cells, self.period_s)
 
     def asymmetric_samples(self) -> int:
         """Ticks x pairs where one end listed the other and not the reverse (only ticks with both inputs)."""
-        self._fold()
         total = 0
-        for k, keys in enumerate(self._listed):
-            if keys is None or not keys.size:
-                continue
-            keys = keys.astype(np.int64, copy=False)
-            one_sided = keys[~listed_both(keys, self.n, self._scratch)]  # a listing row is only there with its input
+        for k, one_sided in self.listings.one_sided():  # a listing row is only there with its input
             total += int(self.has_input[k, one_sided % self.n].sum())
         return total
 
@@ -322,33 +229,6 @@ class Recorder:
             "loop": {str(a): loop_health(s) for a, s in sorted(self.last_of_run.items())},
             **(extra or {}),
         }
-
-    def metrics(self, k: int, alive: Collection[int], dropped_by_supervisor: Mapping[str, int], mode: str) -> Metrics:
-        """The live Metrics message of tick k; loop health and drops from each agent's latest state."""
-        snap, latest = self.snapshot(k), self.latest
-        dropped = dict(dropped_by_supervisor)
-        for s in latest.values():
-            for reason, n in s.dropped.items():
-                dropped[reason] = dropped.get(reason, 0) + n
-        return Metrics(
-            t=snap["t"],
-            tick=k,
-            alive=sorted(alive),
-            I=snap["I"],
-            V=snap["V"],
-            components=snap["components"],
-            edges=snap["edges"],
-            e_norm=snap["e_norm"],
-            loop_period_s={str(a): s.loop_period_s for a, s in latest.items()},
-            deadline_misses={str(a): s.deadline_misses for a, s in latest.items()},
-            nbr_age_max_s={str(a): s.nbr_age_max_s for a, s in latest.items()},
-            dropped=dropped,
-            progress=min(1.0, k / max(1, self.steps - 1)),
-            mode=mode,
-            min_distance_m=snap["min_distance_m"],
-            min_pair=snap["min_pair"],
-            safety_active=sorted(a for a, s in latest.items() if s.safety_active),
-        )
 
     def to_run(self) -> tuple[Run, np.ndarray]:
         """The recording as a Run (gaps forward-filled) and the mask of samples actually received."""
@@ -392,15 +272,8 @@ class Recorder:
         return run, present
 
     def adjacency(self, ticks: int) -> BoolArray | SparseAdjacency:
-        """Run.adjacency of ticks 0 .. ticks - 1: the mutual graphs, (ticks, N, N). Dense up to
-        LARGE_N robots; above, a SparseAdjacency (each tick's (N, N) built when indexed), which is
-        all the results need there (swarm.io.results goes per sample past LARGE_N)."""
-        self._fold()
-        n = self.n
-        entries = [mutual_entries(self._listing(k), n, self._scratch) for k in range(ticks)]
-        if n > LARGE_N:
-            return SparseAdjacency(n, entries)
-        return np.asarray(SparseAdjacency(n, entries))
+        """Run.adjacency of ticks 0 .. ticks - 1 (Listings.adjacency)."""
+        return self.listings.adjacency(ticks)
 
     def write(
         self,
@@ -445,9 +318,3 @@ def loop_health(s: AgentState) -> dict[str, float]:
         "degree_exceeded": s.degree_exceeded,
         "ticks": s.tick + 1,
     }
-
-
-def component_count(n: int, pairs: np.ndarray) -> int:
-    """Connected components of n robots joined by the undirected edges `pairs` (E, 2)."""
-    graph = coo_array((np.ones(pairs.shape[0], dtype=bool), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return int(connected_components(graph, directed=False)[0])

@@ -9,24 +9,39 @@ from typing import Any
 
 import numpy as np
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.runtime.bus import MemoryBus, MemoryNetwork
+from swarm.runtime.clock import LocalClock, VirtualClock
 from swarm.runtime.node.agent import AgentNode, AgentOptions, run_agents
-from swarm.runtime.supervisor.supervisor import Supervisor
+from swarm.runtime.supervisor.supervisor import Supervisor, SupervisorOptions
 from swarm.scenario import Scenario
 
 Attack = Callable[[MemoryBus, Supervisor], Awaitable[None]]
 
 
 async def _run(
-    scenario: Scenario, out: Path, mode: str, hosts: list[list[int]], attack: Attack | None, options: AgentOptions
+    scenario: Scenario,
+    out: Path,
+    mode: str,
+    hosts: list[list[int]],
+    attack: Attack | None,
+    options: AgentOptions,
+    clock: LocalClock | None,
 ) -> tuple[dict[str, Any], list[AgentNode]]:
     net = MemoryNetwork()
     with net.session() as sup_bus, net.session() as attacker:
-        sup = Supervisor(scenario, mode, sup_bus, out, join_timeout_s=5.0)
+        sup_options = (
+            SupervisorOptions(join_timeout_s=5.0)
+            if clock is None
+            else SupervisorOptions(join_timeout_s=5.0, clock=clock)
+        )
+        sup = Supervisor(scenario, mode, sup_bus, out, sup_options)
         sessions = [net.session() for _ in hosts]
         try:
-            runs = [run_agents(bus, scenario.formation, ids, options) for bus, ids in zip(sessions, hosts, strict=True)]
+            runs = [
+                run_agents(bus, scenario.formation, ids, options, clock=clock)
+                for bus, ids in zip(sessions, hosts, strict=True)
+            ]
             extra = [attack(attacker, sup)] if attack is not None else []
             results = await asyncio.gather(sup.run(), *runs, *extra)
         finally:
@@ -42,10 +57,14 @@ def run_in_memory(
     hosts: list[list[int]] | None = None,
     attack: Attack | None = None,
     options: AgentOptions | None = None,
+    clock: VirtualClock | None = None,
 ) -> tuple[dict[str, Any], list[AgentNode]]:
+    """Run the formation (one node per robot unless `hosts` groups them) to its end; with `clock`,
+    the supervisor and every node on that one VirtualClock, whose loop jumps over idle time."""
     hosts = hosts or [[i] for i in range(1, scenario.size + 1)]
     opts = options or AgentOptions(reference_timeout_s=5.0)
-    return asyncio.run(asyncio.wait_for(_run(scenario, out, mode, hosts, attack, opts), 120))
+    main = asyncio.wait_for(_run(scenario, out, mode, hosts, attack, opts, clock), 120)
+    return asyncio.run(main) if clock is None else clock.run(main)
 
 
 def trajectory(out: Path, n: int) -> dict[str, np.ndarray]:

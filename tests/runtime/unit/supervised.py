@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Query, Sample
+from swarm.runtime.clock import LocalClock, RealClock
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import (
     AgentState,
@@ -22,7 +23,7 @@ from swarm.runtime.protocol.messages import (
     Tick,
     encode,
 )
-from swarm.runtime.supervisor.supervisor import Supervisor
+from swarm.runtime.supervisor.supervisor import Supervisor, SupervisorOptions
 from swarm.scenario import Scenario, load_scenario
 
 T = TypeVar("T")
@@ -146,18 +147,40 @@ def run(main: Callable[[], Coroutine[Any, Any, T]]) -> T:
     return asyncio.run(asyncio.wait_for(main(), 5.0))
 
 
+class ReadClock(RealClock):
+    """A LocalClock that reads its time from `now` (mission time 20x the loop's, say) while its
+    waits last what they ask in the event loop's own seconds: the supervisor then looks at a fast
+    clock less often in that clock's time, and a scripted second goes by in 50 ms."""
+
+    def __init__(self, now: Callable[[], float]) -> None:
+        self._now = now
+
+    def now(self) -> float:
+        return self._now()
+
+
 class Setup:
     """A supervisor on its own session, three scripted agents, a watcher. Lockstep grants one tick
-    per Tick unless window_ticks says otherwise (the tests script agents tick by tick)."""
+    per Tick unless window_ticks says otherwise (the tests script agents tick by tick). kw: the
+    SupervisorOptions; monotonic: the supervisor's time read from this function (a ReadClock)."""
 
     def __init__(
-        self, tmp_path: Path, scenario: Scenario, mode: str = "lockstep", *, auto: bool = True, **kw: Any
+        self,
+        tmp_path: Path,
+        scenario: Scenario,
+        mode: str = "lockstep",
+        *,
+        auto: bool = True,
+        monotonic: Callable[[], float] | None = None,
+        **kw: Any,
     ) -> None:
         self.net = MemoryNetwork()
         self.keys = Keys(scenario.formation)
         self.watch = Watcher(self.net, self.keys)
         self.bus: MemoryBus = self.net.session()
-        self.sup = Supervisor(scenario, mode, self.bus, tmp_path, **{"window_ticks": 1, **kw})
+        clock: LocalClock = ReadClock(monotonic) if monotonic is not None else RealClock()
+        options = SupervisorOptions(**{"window_ticks": 1, "clock": clock, **kw})
+        self.sup = Supervisor(scenario, mode, self.bus, tmp_path, options)
         self.agents = {i: FakeAgent(self.net, self.keys, i, auto=auto) for i in range(1, 4)}
 
     async def start(self) -> asyncio.Future[dict[str, Any]]:

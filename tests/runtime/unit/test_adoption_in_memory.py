@@ -6,7 +6,7 @@ exit, and `recover` says the run was aborted because the supervisor died.
 A supervisor "killed" here runs none of its exit path (no Control(stop), no "stopped" event, no
 results, nothing buffered since its last flush reaches the disk) and its session closes, so its
 liveliness token disappears: what kill -9 does to a supervisor process (tests/runtime/
-test_supervisor_faults.py does that over Zenoh).
+test_supervisor_kill_9.py does that over Zenoh).
 """
 
 from __future__ import annotations
@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Sample
 from swarm.runtime.node.agent import AgentNode, AgentOptions, run_agents
 from swarm.runtime.protocol.cadence import LOG_REALTIME_S
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import AgentState, Decoder, Event
 from swarm.runtime.recording.recovery import recover
-from swarm.runtime.supervisor.supervisor import Supervisor
+from swarm.runtime.supervisor.supervisor import Supervisor, SupervisorOptions
 from swarm.scenario import load_scenario
 from swarm.sim import simulate
 
@@ -67,8 +67,8 @@ def kill(sup: Supervisor, bus: MemoryBus, task: asyncio.Future[Any]) -> None:
     """kill -9 of the supervisor: it puts and writes nothing more, its buffer is lost, its session
     (with its token) closes, its task ends without its exit path."""
     bus.put = lambda key, payload: None  # type: ignore[method-assign]
-    sup.closed = True
-    stream = sup.stream
+    sup.outlet.closed = True
+    stream = sup.archive.stream
     if stream is not None and stream._fh is not None:
         fh, stream._fh = stream._fh, None  # what was flushed stays on disk; the buffer dies with it
         fh.close()
@@ -93,12 +93,12 @@ async def first_run(
     keys = Keys(SCENARIO.formation)
     listener = Listener(net, keys)
     bus = net.session()
-    sup = Supervisor(SCENARIO, "realtime", bus, tmp_path, join_timeout_s=10.0, flush_s=FLUSH_S)
+    sup = Supervisor(SCENARIO, "realtime", bus, tmp_path, SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S))
     task = asyncio.ensure_future(sup.run())
     agents: list[asyncio.Future[AgentNode]] = [
         asyncio.ensure_future(run_agents(net.session(), SCENARIO.formation, [i], options)) for i in range(1, N + 1)
     ]
-    await until(lambda: sup.clock.ready and sup.mission_time() >= KILL_AT_S, 15.0)
+    await until(lambda: sup.t0 is not None and sup.mission_time() >= KILL_AT_S, 15.0)
     kill(sup, bus, task)
     killed_at = time.monotonic()
     try:
@@ -128,7 +128,8 @@ def test_a_new_supervisor_adopts_the_formation_of_one_that_died(tmp_path: Path) 
         net, listener, agents, killed_at = await first_run(tmp_path, options)
         await asyncio.sleep(0.2)  # no supervisor for a while: the agents carry on
         carried = listener.after(killed_at)
-        sup2 = Supervisor(SCENARIO, "realtime", net.session(), tmp_path, join_timeout_s=10.0, flush_s=FLUSH_S)
+        sup_options = SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S)
+        sup2 = Supervisor(SCENARIO, "realtime", net.session(), tmp_path, sup_options)
         summary = await asyncio.wait_for(sup2.run(), 15.0)
         nodes = await asyncio.wait_for(asyncio.gather(*agents), 5.0)
         assert {s.agent for s in carried} == set(range(1, N + 1)) and all(s.v != 0.0 for s in carried), carried[-4:]

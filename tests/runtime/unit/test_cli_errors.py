@@ -14,10 +14,11 @@ from typing import Any
 import pytest
 
 from swarm.cli import main
-from swarm.runtime.launch import launcher, resources
-from swarm.runtime.launch.launcher import LaunchResult
+from swarm.runtime.launch import children, launcher, resources
 from swarm.runtime.launch.plan import Plan
 from swarm.runtime.launch.resources import ResourceError, check_resources, estimate
+from swarm.runtime.launch.result import LaunchResult
+from swarm.runtime.recording.outcome import exit_code
 from swarm.scenario import load_scenario
 from swarm.scenario.demo import switching_demo
 
@@ -161,7 +162,7 @@ def test_launch_hands_the_new_options_on(
 
 
 def test_agent_options_come_from_the_settings() -> None:
-    from agents.common import agent_options
+    from swarm.cli.process import agent_options
     from swarm.settings import resolve
 
     o = agent_options(resolve({"max_perturbation": "0.3", "supervisor_grace": "1.5", "orphan_timeout": "7"}), [1])
@@ -272,6 +273,7 @@ def _tend_until(run: Any, done: Any, timeout_s: float = 20.0) -> None:
     assert done()
 
 
+@pytest.mark.process
 def test_a_crash_loop_ends_after_max_restarts(tmp_path: Path) -> None:
     run = _launch(tmp_path, "raise SystemExit(1)", max_restarts=3)
     run.watch = _Events("run-started")
@@ -286,13 +288,14 @@ def test_a_crash_loop_ends_after_max_restarts(tmp_path: Path) -> None:
         assert run.aborted is None  # after the run started: the others carry on
         assert run.children["agent-2"].proc.poll() is None
     finally:
-        launcher._stop_all(list(run.children.values()), grace_s=5)
+        children.stop_all(list(run.children.values()), grace_s=5)
     result = run.result()
     assert result.failures and "agent-1 exited with 1" in result.failures[0]
     assert result.returncode == 2  # no summary.json: no verdict
     assert [e["kind"] for e in result.restarts][-1] == "agent-exited"
 
 
+@pytest.mark.process
 def test_refusals_are_not_restarted_and_before_the_run_they_stop_everything(tmp_path: Path) -> None:
     run = _launch(tmp_path, "raise SystemExit(3)")
     run.watch = _Events()  # the run has not started
@@ -302,10 +305,11 @@ def test_refusals_are_not_restarted_and_before_the_run_they_stop_everything(tmp_
         assert agent.restarts == 0 and agent.given_up == "it refused to start"
         assert run.aborted == "agent-1 failed before the run started" and not run.going()
     finally:
-        launcher._stop_all(list(run.children.values()), grace_s=5)
+        children.stop_all(list(run.children.values()), grace_s=5)
     run.result()
 
 
+@pytest.mark.process
 def test_restart_never_stops_everything_on_the_first_failure(tmp_path: Path) -> None:
     run = _launch(tmp_path, "import os, signal; os.kill(os.getpid(), signal.SIGKILL)", restart="never")
     run.watch = _Events("run-started")
@@ -313,19 +317,19 @@ def test_restart_never_stops_everything_on_the_first_failure(tmp_path: Path) -> 
         _tend_until(run, lambda: run.aborted is not None)
         assert run.aborted == "agent-1 failed" and run.children["agent-1"].exits == [-9]
     finally:
-        launcher._stop_all(list(run.children.values()), grace_s=5)
+        children.stop_all(list(run.children.values()), grace_s=5)
     (tmp_path / "summary.json").write_text('{"runtime": {"stopped": "interrupted"}}')
     result = run.result()
     assert result.returncode == 1  # the launcher stopped a run a failure broke: not "interrupted"
 
 
 def test_restart_backoff_doubles_up_to_sixteen_times_the_first() -> None:
-    assert [launcher.restart_delay_s(k) for k in range(1, 8)] == [0.25, 0.5, 1.0, 2.0, 4.0, 4.0, 4.0]
+    assert [children.restart_delay_s(k) for k in range(1, 8)] == [0.25, 0.5, 1.0, 2.0, 4.0, 4.0, 4.0]
 
 
 def test_exit_code_follows_the_summary() -> None:
-    codes = [launcher.exit_code_of({"runtime": {"stopped": s}}) for s in ("completed", "degraded", "aborted")]
-    assert codes == [0, 1, 2] and launcher.exit_code_of({}) == 2
+    codes = [exit_code({"runtime": {"stopped": s}}) for s in ("completed", "degraded", "aborted")]
+    assert codes == [0, 1, 2] and exit_code({}) == 2
 
 
 def test_status_table_marks_restarted_robots() -> None:

@@ -26,8 +26,9 @@ from swarm.io.dashboard import (
     mutual_edges,
     sigma_max,
 )
+from swarm.io.dashboard.batch import SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
 from swarm.io.dashboard.blueprint import SAFETY_ACTIVE_RGB, SAFETY_INFEASIBLE_RGB
-from swarm.io.dashboard.model import PER_ROBOT_MAX, SAFETY_ACTIVE, SAFETY_INFEASIBLE, SAFETY_OFF
+from swarm.io.dashboard.model import PER_ROBOT_MAX
 from swarm.runtime.bus import MemoryNetwork
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import (

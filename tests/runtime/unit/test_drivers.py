@@ -82,3 +82,40 @@ def test_with_a_phase_the_first_tick_is_the_next_release() -> None:
     mission = MissionClock(clock.now)
     mission.set_origin(2.34)  # tick 23 is released at 2.30 + 0.075 = 2.375 s: still ahead
     assert RealtimeDriver(clock, mission, lambda: 0.1, lambda k, t: None, lambda s: None, 0.75).first_tick() == 23
+
+
+def test_the_lockstep_barrier_waits_on_the_node_s_clock_and_gives_up_on_a_silent_peer() -> None:
+    """Robot 3 never sends its tick-4 state: the barrier waits the peer timeout of virtual time (no
+    wall time), counts it as peer_timeout, and awaits nothing after; robot 2's state crosses it off."""
+    from swarm.runtime.node.barrier import Barrier
+    from swarm.runtime.protocol.cadence import PEER_TIMEOUT_S
+    from swarm.runtime.protocol.messages import AgentState
+
+    clock = VirtualClock(start=50.0)
+    drops: list[str] = []
+    barrier = Barrier(clock, [1], drops.append)
+
+    async def tick() -> None:
+        barrier.expect(4, 0, {2, 3})
+        state = AgentState(agent=2, seq=9, tick=4, t=0.08, x=0, y=0, theta=0, e_x=0, e_y=0, theta_e=0)
+        asyncio.get_running_loop().call_soon(barrier.arrived, state)
+        await barrier.wait(0.02)
+
+    clock.run(tick())
+    assert clock.now() - 50.0 == PEER_TIMEOUT_S and drops == ["peer_timeout"] and barrier.waiting is None
+
+
+def test_a_stop_releases_the_barrier_at_once() -> None:
+    from swarm.runtime.node.barrier import Barrier
+
+    clock = VirtualClock(start=0.0)
+    drops: list[str] = []
+    barrier = Barrier(clock, [1], drops.append)
+
+    async def tick() -> None:
+        barrier.expect(0, 0, {2})
+        asyncio.get_running_loop().call_later(0.5, barrier.release)
+        await barrier.wait(0.02)
+
+    clock.run(tick())
+    assert clock.now() == 0.5 and drops == []

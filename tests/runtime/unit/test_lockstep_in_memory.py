@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.scenario import Perturbation, load_scenario
 from swarm.scenario.demo import switching_demo
 from swarm.sim import simulate
@@ -95,7 +95,11 @@ def test_a_mixed_formation_runs_in_realtime_on_the_latest_e_rates_heard(tmp_path
     summary, nodes = run_in_memory(s, tmp_path, "realtime", [[1, 2], [3, 4]])
     assert summary["runtime"]["stopped"] == "completed"
     for node in nodes:  # each robot's e_i' of its last tick, published with its state
-        assert node.robots is not None and node.robots.e_rate is not None and np.all(node.robots.e_rate != 0)
+        assert (
+            node.robots is not None
+            and node.robots.fleet.last.e_rate is not None
+            and np.all(node.robots.fleet.last.e_rate != 0)
+        )
     m = summary["metrics"]
     assert m["I_final"] < 0.5 * m["I_peak"], m
     cols = read_trajectory_csv(tmp_path / "trajectory.csv")  # realtime under load may miss samples

@@ -10,8 +10,8 @@ from swarm.runtime.clock import MissionClock, VirtualClock
 from swarm.runtime.node.agent import AgentOptions
 from swarm.runtime.node.peers import FORGET_AFTER, PeerTable, mutual_candidates
 from swarm.runtime.node.robots import Robots
+from swarm.runtime.protocol.admission import Inbound
 from swarm.runtime.protocol.formation import FormationView
-from swarm.runtime.protocol.inbound import Inbound
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import AgentState, encode
 from swarm.scenario.demo import switching_demo
@@ -75,7 +75,7 @@ def robots_on_fake_clock(ids: list[int]) -> tuple[Robots, VirtualClock]:
 def test_a_silent_peer_is_dropped_after_the_data_age_limit_and_a_one_sided_one_never_coupled() -> None:
     robots, clock = robots_on_fake_clock([1])
     keys = robots.keys
-    me = robots.plants.pose[0, :2]
+    me = robots.fleet.plants.pose[0, :2]
     near = (float(me[0]) + 0.05, float(me[1]))
     for j in (2, 3):
         robots.peers.joined(j)
@@ -83,16 +83,16 @@ def test_a_silent_peer_is_dropped_after_the_data_age_limit_and_a_one_sided_one_n
     robots.bus.put(keys.state(2), encode(state(2, 1, 0.0, near, [1])))
     robots.bus.put(keys.state(3), encode(state(3, 1, 0.0, near, [2])))
     robots.realtime_tick(0, 0.0)
-    assert set(robots.candidates[0]) == {2, 3}
-    assert robots.last_nbrs == [[2]]
+    assert set(robots.fleet.last.candidates[0]) == {2, 3}
+    assert robots.fleet.last.neighbours == [[2]]
     # Robot 2 falls silent: still used while its last state is within the data-age limit ...
     k = int(MAX_AGE / 0.02)
     robots.realtime_tick(k, k * 0.02)
-    assert robots.last_nbrs == [[2]]
+    assert robots.fleet.last.neighbours == [[2]]
     # ... and dropped on the first tick past it.
     robots.realtime_tick(k + 1, (k + 1) * 0.02)
-    assert robots.last_nbrs == [[]]
-    assert np.isfinite(robots.last_v).all()
+    assert robots.fleet.last.neighbours == [[]]
+    assert np.isfinite(robots.fleet.last.v).all()
 
 
 @pytest.mark.parametrize("dense_pairs", [0, 10**9])  # the k-d tree narrowing, and every pair tested
@@ -158,3 +158,25 @@ def test_the_supervisors_roster_makes_peers_live_unless_their_token_was_seen_goi
     peers.joined(2)  # back with a new token
     peers.live_by_roster([2, 3])
     assert peers.alive == {2, 3}
+
+
+def test_agents_and_the_supervisor_admit_states_through_the_same_checks() -> None:
+    """One sequence rule and one range rule at both ends (swarm/runtime/protocol/admission.py); the
+    agent's policy names the last seq again on the same tick a harmless repeat, the supervisor's a
+    duplicate, and the agent checks the ranges after the sequence (a known sender's absurd seq is
+    a seq_jump)."""
+    from swarm.runtime.protocol.intake import StateIntake
+
+    intake = StateIntake(Keys("f"), 3)
+    table = PeerTable()
+    for s, agent_says, supervisor_says in [
+        (state(2, 5, 0.1, (0, 0), []), None, True),
+        (state(2, 5, 0.1, (0, 0), []), "repeat", False),
+        (state(2, 4, 0.08, (0, 0), []), "stale", False),
+        (state(2, 2**64 - 1, 0.12, (0, 0), []), "seq_jump", False),
+        (state(3, -1, 0.1, (0, 0), []), "seq_range", False),
+    ]:
+        assert table.accept(s) == agent_says
+        decoded = intake.decode(intake.keys.state(s.agent), encode(s))
+        assert (decoded is not None and intake.admit(decoded, 0.1)) == supervisor_says
+    assert intake.dropped == {"duplicate": 1, "stale": 1, "seq_range": 2}

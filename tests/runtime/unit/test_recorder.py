@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from swarm import results
 from swarm.core.graph import mutual
-from swarm.io import results
 from swarm.runtime.protocol.messages import AgentState
 from swarm.runtime.recording.recorder import NotWritten, Recorder
 from swarm.scenario import Scenario, load_scenario

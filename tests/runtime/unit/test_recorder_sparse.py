@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarm.core.graph import mutual, mutual_pairs, pair_events
+from swarm.core.graph import SparseAdjacency, edge_key_events, mutual, mutual_pairs, pair_events
 from swarm.core.metrics import LARGE_N, edge_counts
-from swarm.io.results import summarise
+from swarm.results import summarise
 from swarm.runtime.protocol.messages import AgentState
-from swarm.runtime.recording import recorder as recorder_module
-from swarm.runtime.recording.listings import SparseAdjacency, edge_key_events, fold_listing
+from swarm.runtime.recording import listings as listings_module
+from swarm.runtime.recording.listings import fold_listing
 from swarm.runtime.recording.recorder import Recorder
 from swarm.scenario.demo import lattice_demo
 
@@ -157,7 +157,7 @@ def state(
 def test_sparse_listings_give_the_dense_forms_results(
     n: int, fold_every: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(recorder_module, "FOLD_EVERY", fold_every)  # 5: folds mid-tick, then merges
+    monkeypatch.setattr(listings_module, "FOLD_EVERY", fold_every)  # 5: folds mid-tick, then merges
     scenario = lattice_demo(n=n, duration_s=24 * PERIOD)
     r = Recorder(scenario, PERIOD)
     ref = Dense(n, r.steps)

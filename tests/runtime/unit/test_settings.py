@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.common import settings_from, zenoh_conf
+from swarm.cli.flags import settings_from, zenoh_conf
 from swarm.settings import REALTIME_PERIOD_S, Settings, SettingsError, resolve
 
 

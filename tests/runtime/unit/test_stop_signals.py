@@ -1,4 +1,4 @@
-"""The processes' SIGINT/SIGTERM handling (agents/common.py `stop_signals`): inside the block a signal
+"""The processes' SIGINT/SIGTERM handling (swarm/cli/process.py `stop_signals`): inside the block a signal
 calls `stop` on the loop; after it the handlers from before are back and no wake-up fd is left
 pointing at the loop's pipe, so a signal while `asyncio.run` closes the loop finds no closed pipe."""
 
@@ -8,7 +8,7 @@ import asyncio
 import os
 import signal
 
-from agents.common import STOP_SIGNALS, stop_signals
+from swarm.cli.process import STOP_SIGNALS, stop_signals
 
 
 def test_a_signal_in_the_block_calls_stop_and_the_old_handlers_come_back() -> None:

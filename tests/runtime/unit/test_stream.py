@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from swarm.io.results import read_trajectory_csv
+from swarm.results import read_trajectory_csv
 from swarm.runtime.protocol.messages import AgentState, encode
 from swarm.runtime.recording.recovery import RecoveryError, recover, replay
 from swarm.runtime.recording.stream import StreamWriter, clear, last_run, next_segment, read_frames, read_segment

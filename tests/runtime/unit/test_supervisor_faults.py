@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarm.io import results
+from swarm import results
 from swarm.runtime.protocol.intake import OwnMessages, Refusals, StateIntake
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import AgentState, Clock, Control, Decoder, Reference, StateLog, Tick, encode
@@ -324,7 +324,7 @@ async def realtime_run(tmp_path: Path, duration_s: float) -> tuple[Setup, asynci
     )
     task = await s.start()
     s.join_all()
-    await until(lambda: s.sup.clock.ready)
+    await until(lambda: s.sup.t0 is not None)
     return s, task
 
 
@@ -512,7 +512,7 @@ def test_the_recording_is_on_disk_while_the_run_goes(tmp_path: Path) -> None:
         s = Setup(tmp_path / "out", small(duration_s=3.0), "realtime", period_s=0.02, monotonic=clock, flush_s=0.005)
         task = await s.start()
         s.join_all()
-        await until(lambda: s.sup.clock.ready)
+        await until(lambda: s.sup.t0 is not None)
         stop = asyncio.Event()
         talk = asyncio.ensure_future(publish(list(s.agents.values()), s.sup.mission_time, stop))
         await until(lambda: s.sup.mission_time() > 1.5)

@@ -51,15 +51,7 @@ from swarm.core.laws.chapter3.kinematic import kinematic_cascade
 from swarm.core.laws.chapter3.reference_rates import desired_accelerations
 from swarm.core.laws.chapter3.saturated import SaturatedInputBounds, saturated_cascade, saturated_input_bounds
 
-#: Name -> (equations, theorem), as swarm.core.laws.LAW_EQUATIONS.
-CHAPTER3_LAW_EQUATIONS: dict[str, tuple[str, str]] = {
-    "cascade-kinematic": ("(3.7)", "Theorem 3.2.1"),
-    "cascade-dynamic": ("(3.22), (3.23), (3.28) on (3.21)", "Theorem 3.2.7"),
-    "cascade-saturated": ("(3.38), bounds (3.52), (3.53)", "Theorem 3.2.10"),
-}
-
 __all__ = [
-    "CHAPTER3_LAW_EQUATIONS",
     "CascadeGains",
     "CascadeInputs",
     "DynamicGains",

@@ -79,15 +79,8 @@ from swarm.core.laws.chapter5.backstepping import (
 from swarm.core.laws.chapter5.conditions import CONDITIONS, check_formation, reference_extremes
 from swarm.core.laws.chapter5.desired import CarLikeDesiredStates, carlike_desired_states
 
-#: Name -> (equations, theorem), as swarm.core.laws.LAW_EQUATIONS for the Chapter 4 laws.
-LAW_EQUATIONS: dict[str, tuple[str, str]] = {
-    "carlike-backstepping": ("(5.19), (5.35), (5.36)", "Theorem 5.2.1"),
-    "carlike-pure-coordination": ("(5.19), (5.35), (5.36) with c_i^e = 0", "Corollary 5.2.2"),
-}
-
 __all__ = [
     "CONDITIONS",
-    "LAW_EQUATIONS",
     "CarLikeCommand",
     "CarLikeDesiredStates",
     "CarLikeGains",

@@ -1,4 +1,6 @@
-"""The results format every recorder shares (simulator now, distributed supervisor later).
+"""The results format every recorder shares: the simulator (swarm.sim) and the supervisor
+(swarm.runtime.recording) write it, the reports and comparisons (swarm.io) read it. It sits
+below both writers: it imports only swarm.core and swarm.scenario.
 
 DIR/trajectory.csv  t,agent,x,y,theta,x_d,y_d,theta_d,e_x,e_y,theta_e,v,omega (one row per robot per sample;
                     v, omega as applied to the plant)
@@ -40,8 +42,9 @@ from swarm.core.metrics import (
 from swarm.core.run import Run
 from swarm.scenario import Scenario
 from swarm.scenario.chapters import cascade_gains
-from swarm.scenario.conditions import Violation, feedforward_extremes, saturation_bounds, stability_limit
+from swarm.scenario.conditions import Violation, saturation_bounds, stability_limit
 from swarm.scenario.plants import chapter4_only, robot_laws, robot_plants
+from swarm.scenario.violations import feedforward_extremes
 
 TRAJECTORY_HEADER = ["t", "agent", "x", "y", "theta", "x_d", "y_d", "theta_d", "e_x", "e_y", "theta_e", "v", "omega"]
 SCHEMA_VERSION = 1

@@ -1,4 +1,5 @@
-"""Range-partitioned key space: cells, subscriptions that follow the robot, same neighbours as flat."""
+"""Range-partitioned key space: cells, subscriptions that follow the robot, same neighbours as flat
+(over the in-memory bus: a formation's nodes in one process)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarm.cli import main as swarm
 from swarm.runtime.node.cells import cell_of, cells_around
 from swarm.runtime.protocol.keys import Keys
 from swarm.scenario.demo import lattice_demo
 from swarm.sim import simulate
 
-from .harness import run_swarm, trajectory_arrays
+from .formation_in_memory import run_in_memory, trajectory
 
 
 def test_cells_and_keys() -> None:
@@ -39,14 +41,14 @@ def test_every_point_within_a_cell_of_a_robot_is_in_its_nine_cells() -> None:
         assert cell_of(tuple(b), cell) in cells_around(cell_of(tuple(a), cell))
 
 
-def test_cell_must_cover_the_range() -> None:
+def test_cell_must_cover_the_range(capsys: pytest.CaptureFixture[str]) -> None:
     s = lattice_demo(9)
     with pytest.raises(ValueError, match="must exceed radius_m"):
         s.replace(graph={**s.graph.model_dump(), "cell_m": 0.6})
     with pytest.raises(ValueError, match="needs a speed bound"):
         s.replace(graph={**s.graph.model_dump(), "cell_m": 1.0}, limits={})
-    r = run_swarm("launch", "thesis-4.3.1", "--cell", "1", "--quiet", timeout=60)
-    assert r.returncode != 0 and "fixed graph" in r.stderr
+    assert swarm(["launch", "thesis-4.3.1", "--cell", "1", "--quiet"]) != 0
+    assert "fixed graph" in capsys.readouterr().err
 
 
 def neighbour_rows(run: Path) -> list[tuple[str, str, str, str]]:
@@ -56,16 +58,16 @@ def neighbour_rows(run: Path) -> list[tuple[str, str, str, str]]:
 
 def test_partitioned_lockstep_equals_flat_and_the_simulation(tmp_path: Path) -> None:
     n, duration = 16, 12.0
+    flat = lattice_demo(n, duration_s=duration)
+    cells = flat.replace(graph={**flat.graph.model_dump(), "cell_m": 1.0})
+    hosts = [list(range(1, 9)), *([i] for i in range(9, n + 1))]  # a node of eight robots, eight of one
     runs = {}
-    for name, extra in (("flat", ()), ("cells", ("--cell", "1.0"))):
+    for name, s in (("flat", flat), ("cells", cells)):
         out = tmp_path / name
-        r = run_swarm(
-            "launch", "demo-lattice", "-n", str(n), "--mode", "lockstep", "--duration", str(duration),
-            "--quiet", "--out", str(out), *extra, timeout=600,
-        )  # fmt: skip
-        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        summary, _ = run_in_memory(s, out, "lockstep", hosts)
+        assert summary["runtime"]["stopped"] == "completed", summary["runtime"]
         runs[name] = out
-    got = {name: trajectory_arrays(out, n) for name, out in runs.items()}
+    got = {name: trajectory(out, n) for name, out in runs.items()}
     # The formation drives east across cell boundaries: most robots change cell during the run.
     x = got["cells"]["x"]
     crossed = [i for i in range(n) if len({int(np.floor(v)) for v in x[:, i]}) > 1]
@@ -80,5 +82,5 @@ def test_partitioned_lockstep_equals_flat_and_the_simulation(tmp_path: Path) -> 
     assert [r[:3] for r in rows] == [r[:3] for r in neighbour_rows(runs["flat"])]
     for key in ("x", "y", "theta"):
         assert np.array_equal(got["cells"][key], got["flat"][key])
-    sim = simulate(lattice_demo(n, duration_s=duration))
+    sim = simulate(flat)
     assert np.max(np.hypot(x - sim.q[..., 0], got["cells"]["y"] - sim.q[..., 1])) <= 1e-9

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from swarm.core.graph import edge_list
 from swarm.core.reference import Circle, ConstantShape, Sinusoid, centre_state, desired_states
 from swarm.core.reference import desired as desired_module
-from swarm.io.results import summarise
+from swarm.results import summarise
 from swarm.scenario import RangeGraph, list_scenarios, load_scenario
 from swarm.scenario.conditions import enforce
 from swarm.scenario.demo import switching_demo
