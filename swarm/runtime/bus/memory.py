@@ -4,30 +4,11 @@ inside one process (the unit tests' network, swarm/runtime/bus/api.py for the in
 from __future__ import annotations
 
 import asyncio
-import threading
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from swarm.runtime.bus.api import Handle, Inbox, Publisher, Query, Reply, Sample, forget_on_close, key_matches
-
-
-class _Ring:
-    """A bounded FIFO filled from any thread."""
-
-    def __init__(self, capacity: int) -> None:
-        self.items: deque[Sample] = deque(maxlen=capacity)
-        self.lock = threading.Lock()
-
-    def push(self, s: Sample) -> None:
-        with self.lock:
-            self.items.append(s)
-
-    def drain(self) -> list[Sample]:
-        with self.lock:
-            out = list(self.items)
-            self.items.clear()
-        return out
+from swarm.runtime.bus.handoff import Bounded
 
 
 @dataclass
@@ -111,7 +92,7 @@ class MemoryBus:
         return self._track(Handle(lambda: self.net.remove_sub(entry)))
 
     def inbox(self, key_expr: str, capacity: int = 4096) -> Inbox:
-        ring = _Ring(capacity)
+        ring: Bounded[Sample] = Bounded(capacity)
         entry = (key_expr, ring.push)
         self.net.add_sub(entry)
         box = Inbox(capacity, lambda: self.net.remove_sub(entry), ring.drain)

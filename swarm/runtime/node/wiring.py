@@ -69,7 +69,7 @@ class Wiring:
             if lockstep:  # each burst of states may complete the barrier: to the loop, one wake-up per burst
                 return self.bus.subscribe(key, handoff.push)
             if len(self.ids) == 1:  # filed with arrival times (latency measured), taken in at the tick
-                return self.bus.subscribe(key, lambda s: stamped.push(s.key, s.payload))
+                return self.bus.subscribe(key, lambda s: stamped.stamp(s.key, s.payload))
             box = self.bus.inbox(key, self.state_inbox)  # many robots: states wait inside Zenoh
             self._inboxes.append(box)
             return box
