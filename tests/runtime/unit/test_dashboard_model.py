@@ -207,7 +207,6 @@ def test_source_feeds_the_model_and_announces_ready() -> None:
     assert src.poll() == 0 and model.states == 2
 
 
-@pytest.mark.skipif("run" not in Control.__struct_fields__, reason="messages without a run id")
 def test_source_ignores_another_runs_stop() -> None:
     net = MemoryNetwork()
     other = net.session()
