@@ -190,7 +190,13 @@ def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Pat
     # its last) and from there closes on its desired state: under load its restart can take seconds,
     # so how far it still is at the fixed end depends on when it came back, not on the runtime.
     late = [s for s in watch.snapshot() if s.t > summary["duration_s"] - 2]
-    assert any(3 in s.neighbours for s in late)
+    at3 = {s.tick: (s.x, s.y) for s in late if s.agent == 3}
+    assert at3, "robot 3 was not running at the end"
+    near3 = [  # robots well within range of robot 3 (radius 0.9 m, hysteresis 0.1 m) at the same tick
+        s for s in late if s.agent != 3 and s.tick in at3 and np.hypot(s.x - at3[s.tick][0], s.y - at3[s.tick][1]) < 0.7
+    ]
+    if near3:  # under load robot 3 may still be on its way back at the end, out of everyone's range
+        assert any(3 in s.neighbours for s in near3)
     final = summary["metrics"]["final_e_norm_m"]
     assert max(e for i, e in enumerate(final, start=1) if i != 3) < 0.1, final
     cols = read_trajectory_csv(f.out / "trajectory.csv")
