@@ -20,8 +20,6 @@ from typing import Any, Protocol, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import coo_array
-from scipy.sparse.csgraph import connected_components as _scipy_components
 
 from swarm.core.geometry import FloatArray
 
@@ -90,8 +88,11 @@ def in_range(d: FloatArray, was_edge: BoolArray, radius_m: float, hysteresis_m: 
 
 def component_labels(n: int, i: NDArray[np.integer[Any]], j: NDArray[np.integer[Any]]) -> NDArray[np.int32]:
     """The component label of each of n robots joined by the undirected edges (i[k], j[k])."""
+    from scipy.sparse import coo_array  # here, not at the top: scipy costs every process ~0.3 s to import
+    from scipy.sparse.csgraph import connected_components
+
     graph = coo_array((np.ones(i.shape[0], dtype=bool), (i, j)), shape=(n, n))
-    labels: NDArray[np.int32] = _scipy_components(graph, directed=False)[1]
+    labels: NDArray[np.int32] = connected_components(graph, directed=False)[1]
     return labels
 
 

@@ -11,8 +11,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
-from scipy.spatial.distance import pdist
 
 from swarm.core.errors import pairwise_coordination_errors
 from swarm.core.geometry import FloatArray
@@ -48,6 +46,8 @@ def closest_pair(xy: FloatArray) -> tuple[float, list[int]]:
     increasing order (-1.0 and [] for fewer than two): a k-d tree, O(M log M)."""
     if xy.shape[0] < 2:
         return -1.0, []
+    from scipy.spatial import cKDTree  # imported where used: every process would pay ~0.3 s for it
+
     d, j = cKDTree(xy).query(xy, k=2)
     i = int(np.argmin(d[:, 1]))
     other = int(j[i, 1]) if int(j[i, 1]) != i else int(j[i, 0])  # two robots on one spot: either order
@@ -60,6 +60,8 @@ def formation_index(p: FloatArray, l: FloatArray) -> FloatArray:
     p, l: (..., N, 2) actual positions and desired shape offsets.
     """
     if p.shape[-2] > LARGE_N:
+        from scipy.spatial.distance import pdist
+
         return _per_sample(lambda a, b: 2.0 * np.sum((pdist(a) - pdist(b)) ** 2), p, np.broadcast_to(l, p.shape))
     if p.ndim == 3 and p.shape[0] > 1 and p.shape[0] * p.shape[1] ** 2 > PAIR_BUDGET:
         return _by_chunks(lambda c: formation_index(p[c], l[c]), p.shape[0], p.shape[1])
@@ -120,6 +122,8 @@ def tracking_norms(e: FloatArray) -> FloatArray:
 def max_coordination_error(e: FloatArray) -> FloatArray:
     """max over all pairs of ||sigma_ij|| (whether or not they are neighbours), (...,)."""
     if e.shape[-2] > LARGE_N:
+        from scipy.spatial.distance import pdist
+
         return _per_sample(lambda a, _: np.max(pdist(a)), e, e)
     if e.ndim == 3 and e.shape[0] > 1 and e.shape[0] * e.shape[1] ** 2 > PAIR_BUDGET:
         return _by_chunks(lambda c: max_coordination_error(e[c]), e.shape[0], e.shape[1])

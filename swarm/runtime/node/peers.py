@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from swarm.core.step import Neighbours, in_range_of
 from swarm.runtime.protocol.admission import Sequences, range_problem
@@ -256,6 +255,8 @@ def _near_pairs(own_xy: NDArray[np.float64], xy: NDArray[np.float64], reach_m: f
     if own_xy.shape[0] * xy.shape[0] <= DENSE_PAIRS:
         b, k = np.nonzero(np.ones((own_xy.shape[0], xy.shape[0]), dtype=bool))
         return Pairs(b, k)
+    from scipy.spatial import cKDTree  # only for large nodes: every agent process would pay its import
+
     found = cKDTree(own_xy).sparse_distance_matrix(cKDTree(xy), reach_m * (1 + 1e-9) + 1e-12, output_type="ndarray")
     b, k = found["i"].astype(np.int64), found["j"].astype(np.int64)
     order = np.lexsort((k, b))
