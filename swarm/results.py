@@ -65,7 +65,7 @@ def lyapunov_series(run: Run, scenario: Scenario) -> tuple[np.ndarray, str]:
                 err
             ), "Thm 3.2.10: 1/2 |(X, Y)|^2 + 1/2 |Theta|^2"
         return kinematic_tracking_lyapunov(err, c, c_pair) + heading_lyapunov(err), "(3.15) + 1/2 |Theta^e|^2"
-    law = scenario.law if ch4 else LawConfig()
+    law = scenario.law if ch4 and isinstance(scenario.law, LawConfig) else LawConfig()
     v = np.empty(run.t.size)
     n = run.e.shape[-2]
     if n > LARGE_N:  # on each sample's edges: no (N, N, 2) arrays for a thousand robots

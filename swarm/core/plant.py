@@ -65,7 +65,8 @@ class Plant(Protocol):
 
     Simulated unicycles implement it here, any mix of plants in swarm.core.plants (SimulatedPlants,
     whose `state` adds the car-likes' steering angles or the dynamic unicycles' velocities, and
-    whose command takes each robot's own inputs); a real robot's driver can stand behind it later.
+    whose command takes each robot's own inputs), a plug-in plant model's robots too
+    (swarm.core.plant_models, docs/api.md, Plug-ins); a real robot's driver can stand behind it later.
     """
 
     @property

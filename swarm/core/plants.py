@@ -1,31 +1,37 @@
-"""Batches of robots whose plants differ: kinematic unicycles (4.1), car-likes (5.1), dynamic unicycles (3.21).
+"""Batches of robots whose plants differ: unicycles (4.1), car-likes (5.1), dynamic unicycles
+(3.21) and plug-in plants, each robot's model from swarm.core.registry (swarm.core.plant_models).
 
-A batch's state is one array (B, W), each row a prefix-padded layout shared by every plant:
+A batch's state is one array (B, W), each row a prefix of one layout shared by every plant: W is
+the widest model's, and the columns beyond (x, y, theta) must mean the same in every model that
+has them (each model's `state` names):
 
     W = 3   (x, y, theta)                 every robot a kinematic unicycle
     W = 4   (x, y, theta, phi)            car-likes among them (phi = 0 for the unicycles' rows)
     W = 5   (x, y, theta, v, omega)       dynamic unicycles (a formation of them only)
 
 and each robot takes two inputs: (v, omega) for a kinematic unicycle, (v, steering rate) for a
-car-like, (F, tau) for a dynamic unicycle. `step` is the one function that moves a batch over a
-held period; the core (swarm.core.step / swarm.core.general) and the plant objects below both
-use it, so a simulated robot lands on the very same bits whichever of them moves it. Each
-robot's step depends on its own row only (the car-like and dynamic integrators choose their
-substeps per robot), so B = 1 agents and the B = N simulator agree bit for bit.
+car-like, (F, tau) for a dynamic unicycle, what its `inputs` say for a plug-in. `step` is the one
+function that moves a batch over a held period; the core (swarm.core.step / swarm.core.general)
+and the plant objects below both use it, so a simulated robot lands on the very same bits
+whichever of them moves it. Each robot's step depends on its own row only (the car-like and
+dynamic integrators choose their substeps per robot), so B = 1 agents and the B = N simulator
+agree bit for bit.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from swarm.core.carlike import DEFAULT_PHI_MAX_RAD, DEFAULT_TOL_M, carlike_rate, carlike_step
-from swarm.core.dynamic_plant import RigidBodies, dynamic_unicycle_rate, dynamic_unicycle_step
+from swarm.core.carlike import DEFAULT_PHI_MAX_RAD
+from swarm.core.dynamic_plant import RigidBodies
 from swarm.core.geometry import FloatArray
 from swarm.core.plant import ActuatorLimits, unicycle_rate, unicycle_step
+from swarm.core.plant_models import PlantStep, Unicycle
 
 BoolArray = NDArray[np.bool_]
 
@@ -33,36 +39,53 @@ UNICYCLE, CARLIKE, DYNAMIC = "unicycle", "carlike", "dynamic-unicycle"
 _NO_LIMITS = ActuatorLimits()
 
 
+def _param(models: Sequence[Any], name: str, default: float) -> FloatArray:
+    return np.array([float(getattr(getattr(m, "params", None), name, default)) for m in models])
+
+
 @dataclass(frozen=True)
 class PlantRows:
-    """The plant of each robot of a batch: kind and parameters, (B,) each (NaN where a kind has none)."""
+    """The plant model of each robot of a batch (B,), robots with equal models sharing one object;
+    kind and the built-in plants' parameters per robot (NaN where a kind has none)."""
 
-    kind: tuple[str, ...]
-    wheelbase_m: FloatArray = field(default_factory=lambda: np.zeros(0))
-    phi_max_rad: FloatArray = field(default_factory=lambda: np.zeros(0))
-    mass_kg: FloatArray = field(default_factory=lambda: np.zeros(0))
-    inertia_kg_m2: FloatArray = field(default_factory=lambda: np.zeros(0))
+    models: tuple[Any, ...]
+    groups: list[tuple[Any, NDArray[np.int64]]] = field(init=False, repr=False)
+    layout: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
-        b = len(self.kind)
-        for name, default in (
-            ("wheelbase_m", np.nan),
-            ("phi_max_rad", DEFAULT_PHI_MAX_RAD),
-            ("mass_kg", np.nan),
-            ("inertia_kg_m2", np.nan),
-        ):
-            a = np.asarray(getattr(self, name), dtype=float)
-            object.__setattr__(self, name, np.full(b, default) if a.size == 0 else np.broadcast_to(a, (b,)).copy())
-        if self.dynamic.any() and not self.dynamic.all():
-            raise ValueError("dynamic unicycles cannot share a batch with kinematic plants (their states differ)")
+        groups: dict[int, tuple[Any, list[int]]] = {}
+        for b, m in enumerate(self.models):
+            groups.setdefault(id(m), (m, []))[1].append(b)
+        object.__setattr__(self, "groups", [(m, np.asarray(r, dtype=np.int64)) for m, r in groups.values()])
+        layout: list[str] = []
+        for m, _ in self.groups:
+            names = list(type(m).state)
+            for c, name in enumerate(names[: len(layout)]):
+                if layout[c] != name:
+                    raise ValueError(
+                        f"plants {type(m).kind!r} and others in one batch disagree on state column {c} "
+                        f"({name!r} against {layout[c]!r}): their states cannot share one layout"
+                    )
+            layout += names[len(layout) :]
+        object.__setattr__(self, "layout", tuple(layout) or ("x", "y", "theta"))
+        limited = {bool(getattr(m, "limited", True)) for m, _ in self.groups}
+        if len(limited) > 1:
+            raise ValueError(
+                "plants driven by forces (dynamic unicycles) cannot share a batch with velocity-driven ones "
+                "(their states and inputs differ)"
+            )
 
     @staticmethod
     def unicycles(b: int) -> PlantRows:
-        return PlantRows((UNICYCLE,) * b)
+        return PlantRows((Unicycle(),) * b)
 
     @property
     def size(self) -> int:
-        return len(self.kind)
+        return len(self.models)
+
+    @property
+    def kind(self) -> tuple[str, ...]:
+        return tuple(type(m).kind for m in self.models)
 
     @property
     def carlike(self) -> BoolArray:
@@ -73,11 +96,38 @@ class PlantRows:
         return np.array([k == DYNAMIC for k in self.kind], dtype=bool)
 
     @property
+    def forced(self) -> bool:
+        """Inputs are forces (not clipped by the actuator limits; v, omega are states)."""
+        return bool(self.groups) and not getattr(self.groups[0][0], "limited", True)
+
+    @property
+    def only_unicycles(self) -> bool:
+        return all(type(m) is Unicycle for m, _ in self.groups)
+
+    @property
+    def wheelbase_m(self) -> FloatArray:
+        return _param(self.models, "wheelbase_m", np.nan)
+
+    @property
+    def phi_max_rad(self) -> FloatArray:
+        return _param(self.models, "phi_max_rad", DEFAULT_PHI_MAX_RAD)
+
+    @property
+    def mass_kg(self) -> FloatArray:
+        return _param(self.models, "mass_kg", np.nan)
+
+    @property
+    def inertia_kg_m2(self) -> FloatArray:
+        return _param(self.models, "inertia_kg_m2", np.nan)
+
+    @property
     def width(self) -> int:
         """W of the batch's state layout (module docstring)."""
-        if self.dynamic.any():
-            return 5
-        return 4 if self.carlike.any() else 3
+        return len(self.layout)
+
+    def column(self, name: str) -> int | None:
+        """The layout's column called `name`, if any."""
+        return self.layout.index(name) if name in self.layout else None
 
     def bodies(self, rows: NDArray[np.int64]) -> RigidBodies:
         return RigidBodies(self.mass_kg[rows], self.inertia_kg_m2[rows])
@@ -93,70 +143,49 @@ class PlantRows:
         return out
 
 
-def _groups(rows: PlantRows) -> list[tuple[str, NDArray[np.int64], float]]:
-    """(kind, row indices, phi_max) for each kind present (car-likes split by their steering stop)."""
-    out: list[tuple[str, NDArray[np.int64], float]] = []
-    car, dyn = rows.carlike, rows.dynamic
-    uni = ~car & ~dyn
-    if uni.any():
-        out.append((UNICYCLE, np.flatnonzero(uni), 0.0))
-    for stop in np.unique(rows.phi_max_rad[car]):
-        out.append((CARLIKE, np.flatnonzero(car & (rows.phi_max_rad == stop)), float(stop)))
-    if dyn.any():
-        out.append((DYNAMIC, np.flatnonzero(dyn), 0.0))
-    return out
-
-
-@dataclass(frozen=True)
-class PlantStep:
-    """A batch after one held period: states (B, W), position error bounds (B,) m, steering stops met (B,)."""
-
-    state: FloatArray
-    error_bound_m: FloatArray
-    stop_hit: BoolArray
-
-
 def step(rows: PlantRows, state: FloatArray, u1: FloatArray, u2: FloatArray, dt: float) -> PlantStep:
     """Every robot over dt with its inputs (u1, u2) held (already limited); state (B, W)."""
-    if len(rows.kind) == state.shape[0] and rows.width == 3:
-        return PlantStep(unicycle_step(state, u1, u2, dt), np.zeros(state.shape[0]), np.zeros(state.shape[0], bool))
+    b = state.shape[0]
+    if rows.size == b and rows.only_unicycles and rows.width == 3:
+        return PlantStep(unicycle_step(state, u1, u2, dt), np.zeros(b), np.zeros(b, bool))
     out = state.copy()
-    bound = np.zeros(state.shape[0])
-    hit = np.zeros(state.shape[0], dtype=bool)
-    for kind, r, stop in _groups(rows):
-        if kind == UNICYCLE:
-            out[r, :3] = unicycle_step(state[r, :3], u1[r], u2[r], dt)
-        elif kind == CARLIKE:
-            s = carlike_step(state[r, :4], u1[r], u2[r], dt, rows.wheelbase_m[r], stop, DEFAULT_TOL_M, per_robot=True)
-            out[r, :4], bound[r], hit[r] = s.q, s.error_bound_m, s.stop_hit
+    bound = np.zeros(b)
+    hit = np.zeros(b, dtype=bool)
+    for model, r in rows.groups:
+        w = len(type(model).state)
+        advance = getattr(model, "advance", None)
+        if advance is not None:
+            s = advance(state[r, :w], u1[r], u2[r], dt)
+            out[r, :w], bound[r], hit[r] = s.state, s.error_bound_m, s.stop_hit
         else:
-            out[r], bound[r] = dynamic_unicycle_step(state[r], u1[r], u2[r], rows.bodies(r), dt, per_robot=True)
+            out[r, :w] = model.step(state[r, :w], u1[r], u2[r], dt)
     return PlantStep(out, bound, hit)
 
 
 def rate(rows: PlantRows, state: FloatArray, u1: FloatArray, u2: FloatArray) -> FloatArray:
-    """The batch's state derivative (B, W) under inputs (u1, u2): (4.1), (5.1), (3.21)."""
-    if rows.width == 3:
+    """The batch's state derivative (B, W) under inputs (u1, u2): (4.1), (5.1), (3.21), a plug-in's."""
+    if rows.width == 3 and rows.only_unicycles:
         return unicycle_rate(state, u1, u2)
     out = np.zeros_like(state)
-    for kind, r, _ in _groups(rows):
-        if kind == UNICYCLE:
-            out[r, :3] = unicycle_rate(state[r, :3], u1[r], u2[r])
-        elif kind == CARLIKE:
-            out[r, :4] = carlike_rate(state[r, :4], u1[r], u2[r], rows.wheelbase_m[r])
-        else:
-            out[r] = dynamic_unicycle_rate(state[r], u1[r], u2[r], rows.bodies(r))
+    for model, r in rows.groups:
+        w = len(type(model).state)
+        out[r, :w] = model.rate(state[r, :w], u1[r], u2[r])
     return out
 
 
 def halt_inputs(rows: PlantRows | None, state: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-    """Inputs that stop every robot within dt: zero (v, omega) / (v, steering rate) for the
-    kinematic plants; for dynamic unicycles the force and torque that bring (v, omega) to zero at
-    the end of the period (under (3.21) a held F changes v by F dt / m)."""
+    """Inputs that stop every robot within dt: zero for the kinematic plants; a model's own
+    `halt` where it has one (dynamic unicycles: the force and torque that bring (v, omega) to zero
+    at the end of the period)."""
     b = state.shape[0]
-    if rows is None or not rows.dynamic.any():
-        return np.zeros(b), np.zeros(b)
-    return -rows.mass_kg * state[:, 3] / dt, -rows.inertia_kg_m2 * state[:, 4] / dt
+    u1, u2 = np.zeros(b), np.zeros(b)
+    if rows is None:
+        return u1, u2
+    for model, r in rows.groups:
+        halt = getattr(model, "halt", None)
+        if halt is not None:
+            u1[r], u2[r] = halt(state[r, : len(type(model).state)], dt)
+    return u1, u2
 
 
 def _ragged(states: Sequence[object]) -> bool:
@@ -168,9 +197,9 @@ class SimulatedPlants:
     """B robots of any plants behind the Plant protocol (swarm.core.plant): pose, state, command, displace.
 
     command(u1, u2, dt) takes each robot's own inputs (see the module docstring); the actuator
-    limits clip (v, omega) or (v, steering rate) of the kinematic plants (the dynamic unicycle's
-    force and torque are not limited). `error_bound_m` accumulates each robot's integration error
-    bound, `stop_hits` counts the periods in which a car-like met its steering stop.
+    limits clip (v, omega) or (v, steering rate) of the velocity-driven plants (the dynamic
+    unicycle's force and torque are not limited). `error_bound_m` accumulates each robot's
+    integration error bound, `stop_hits` counts the periods in which a car-like met its steering stop.
     """
 
     def __init__(self, rows: PlantRows, states: ArrayLike, limits: ActuatorLimits = _NO_LIMITS) -> None:
@@ -199,7 +228,7 @@ class SimulatedPlants:
 
     def command(self, u1: ArrayLike, u2: ArrayLike, dt: float) -> None:
         a, b = np.asarray(u1, dtype=float), np.asarray(u2, dtype=float)
-        if not self.rows.dynamic.any():
+        if not self.rows.forced:
             a, b = self.limits.apply(a, b)
         s = step(self.rows, self._s, np.broadcast_to(a, (self.rows.size,)), np.broadcast_to(b, (self.rows.size,)), dt)
         self._s = s.state

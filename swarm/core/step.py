@@ -12,7 +12,9 @@ graph); an agent runs it with B = 1, a host with B = its robots, neighbours from
 Nothing here knows of Zenoh, asyncio or a wall clock. `Scenario.core(indices)` builds the core:
 this module's FormationCore for the Chapter 4 laws on unicycles (the runtime's hot path, kept as
 it was), swarm.core.general.GeneralCore (a subclass, same calls) for the Chapter 3 and Chapter 5
-laws and for mixed formations. `Scenario.plants(indices, states)` builds the matching plants.
+laws, mixed formations and plug-ins. Every law is an object of the Law protocol
+(swarm.core.laws.protocol), resolved by swarm.core.registry, called once per tick for the robots
+that share it. `Scenario.plants(indices, states)` builds the matching plants.
 
 What a runner must call, per law (the simulators in swarm.sim do exactly this)
 ------------------------------------------------------------------------------
@@ -63,23 +65,37 @@ from swarm.core.exchange import Commands, IntArray, Neighbours, Observation, Saf
 from swarm.core.gains import FormationGains
 from swarm.core.geometry import FloatArray
 from swarm.core.graph import BoolArray, in_range
-from swarm.core.laws import LawConfig, LocalGains, LocalInputs
+from swarm.core.laws import LawConfig, LocalGains
 from swarm.core.laws.chapter5.backstepping import world_error_rate
+from swarm.core.laws.protocol import LawInputs, PerRobot
 from swarm.core.plant import ActuatorLimits, unicycle_rate, unicycle_step
 from swarm.core.reference import DesiredStates, HeadingMode, Shape, Trajectory, desired_states
+from swarm.core.registry import BoundLaw, bind_law
 from swarm.core.safety import SafetyConfig, safe_inputs
+
+
+@dataclass(frozen=True)
+class LawFailure:
+    """Robot `index` (0-based in the formation) halted at t: its law `law` raised or returned
+    non-finite inputs (`reason`). swarm.core.general.GeneralCore reports them."""
+
+    index: int
+    law: str
+    t: float
+    reason: str
 
 
 class FormationCore:
     """The law, the reference and the gain rows of B robots (0-based formation indices): the
-    Chapter 4 laws on kinematic unicycles, with the safety filter if `safety` is given."""
+    Chapter 4 laws on kinematic unicycles, with the safety filter if `safety` is given. The law
+    (a LawConfig, or a law bound by swarm.core.registry) is called once per tick for all B."""
 
     #: Exchanges of states per tick (module docstring): 2 where car-likes need their neighbours' e_j'.
     exchanges = 1
 
     def __init__(
         self,
-        law: LawConfig,
+        law: LawConfig | BoundLaw,
         trajectory: Trajectory,
         shape: Shape,
         heading: HeadingMode,
@@ -90,6 +106,8 @@ class FormationCore:
     ) -> None:
         idx = np.asarray(list(indices), dtype=np.int64)
         self.law = law
+        self.bound = bind_law(law)
+        self.reads = frozenset(self.bound.reads)
         self.safety = safety
         self.trajectory = trajectory
         self.shape = shape.robots([int(i) for i in idx])  # l_i^d of these robots alone
@@ -102,6 +120,8 @@ class FormationCore:
         self.pair_sigma = gains.pair_sigma[idx].copy()  # (B, N, 2)
         self.pair_theta = gains.pair_theta[idx].copy()  # (B, N)
         self._gains_cache: tuple[tuple[tuple[int, ...], bytes], LocalGains] | None = None
+        b, nan = idx.size, np.full(idx.size, np.nan)
+        self._no_extras = PerRobot(np.zeros(b), np.zeros(b), np.zeros(b), np.zeros(b), nan, nan, nan)
 
     @property
     def size(self) -> int:
@@ -184,6 +204,11 @@ class FormationCore:
         _, _, v, omega = self.inputs(obs, nbrs)
         return unicycle_rate(obs.q, v, omega)
 
+    def drain_failures(self) -> list[LawFailure]:
+        """The law failures since the last call: none (the built-in Chapter 4 laws cannot fail;
+        GeneralCore, which runs plug-ins, halts the robots whose law fails and lists them)."""
+        return []
+
     def everyone(self, obs: Observation) -> Sensed:
         """B = N, every state fresh: each robot's slots hold the other robots within the filter's
         sensing radius, by increasing index (what the simulator's safety filter sees)."""
@@ -192,16 +217,24 @@ class FormationCore:
 
     def inputs(self, obs: Observation, nbrs: Neighbours) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(v, omega) from the law and after the limits, without moving the robots (continuous mode)."""
-        inputs = LocalInputs(
-            theta=obs.q[:, 2],
-            e=obs.e,
-            theta_e=obs.theta_e,
-            v_d=obs.v_d,
-            omega_d=obs.omega_d,
-            e_nbr=nbrs.e,
-            theta_e_nbr=nbrs.theta_e,
+        x = LawInputs(
+            obs.t,
+            self.indices,
+            obs.q,
+            obs.e,
+            obs.theta_e,
+            obs.p_d,
+            obs.theta_d,
+            obs.v_d,
+            obs.omega_d,
+            None,
+            None,
+            nbrs,
+            self.gains_for(nbrs),
+            self._no_extras,
+            self.limits,
         )
-        v, omega = self.law(inputs, self.gains_for(nbrs))
+        v, omega = self.bound.impl(x)
         v_app, w_app = self.limits.apply(v, omega)
         return v, omega, v_app, w_app
 
@@ -235,6 +268,7 @@ __all__ = [
     "Commands",
     "FormationCore",
     "IntArray",
+    "LawFailure",
     "Neighbours",
     "Observation",
     "SafetyOutcome",

@@ -175,16 +175,17 @@ def mixed(s: Scenario, uni: np.ndarray, law4: LawConfig) -> list[Violation]:
 def law_violations(s: Scenario) -> list[Violation]:
     """Every condition of a formation that is not 'Chapter 4 laws on unicycles'."""
     laws = robot_laws(s)
-    chapter = np.array([law.chapter for law in laws])
+    chapter = np.array([law.chapter for law in laws])  # 0: a plug-in law, which has no conditions here
+    builtin = [law if isinstance(law, LawConfig) else LawConfig() for law in laws]
     out: list[Violation] = []
     if (chapter == 3).all():
-        out += chapter3(s, laws[0])
+        out += chapter3(s, builtin[0])
     car = chapter == 5
     if car.any():
-        out += chapter5(s, next(law for law in laws if law.chapter == 5), car)
+        out += chapter5(s, next(law for law in builtin if law.chapter == 5), car)
     uni = chapter == 4
     if uni.any():
-        out += mixed(s, uni, next(law for law in laws if law.chapter == 4))
+        out += mixed(s, uni, next(law for law, ch in zip(builtin, chapter, strict=True) if ch == 4))
     return out
 
 

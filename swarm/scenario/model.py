@@ -24,7 +24,8 @@ from swarm.core.schedule import displacements_by_tick, steps_in
 from swarm.core.step import FormationCore
 from swarm.scenario.plants import initial_states, make_core, make_plants, robot_laws
 from swarm.scenario.plants import validate as validate_plants
-from swarm.scenario.specs import PlantSpec, SafetySpec, UnicyclePlant, infer_plant_kinds
+from swarm.scenario.probe import probe_plugins
+from swarm.scenario.specs import LawSpec, PlantSpec, SafetySpec, UnicyclePlant, infer_plant_kinds
 
 Vec2 = tuple[float, float]
 
@@ -45,13 +46,13 @@ class Robot(_Model):
     """A robot: its id, initial state, and (optionally) its own plant (swarm.scenario.specs) and law.
 
     initial: (x [m], y [m], theta [rad]), then for a car-like phi [rad] (default 0), for a dynamic
-    unicycle v [m/s] and omega [rad/s] (default 0, 0).
+    unicycle v [m/s] and omega [rad/s] (default 0, 0), for a plug-in plant the rest of its state.
     """
 
     id: int = Field(ge=1)
-    initial: tuple[float, ...] = Field(min_length=3, max_length=5)
+    initial: tuple[float, ...] = Field(min_length=3, max_length=32)
     plant: PlantSpec | None = None
-    law: LawConfig | None = None
+    law: LawSpec | None = None
 
 
 class Edge(_Model):
@@ -154,7 +155,7 @@ class Scenario(_Model):
     name: str
     description: str = ""
     formation: str = "default"
-    law: LawConfig = LawConfig()
+    law: LawSpec = LawConfig()
     reference: Reference
     robots: list[Robot] = Field(min_length=1)
     gains: Gains = Gains()
@@ -207,6 +208,7 @@ class Scenario(_Model):
         if self.law.name == "leader-follower" and self.gains.leader not in ids:
             raise ValueError("law leader-follower needs gains.leader = the id of the leading robot")
         validate_plants(self)
+        probe_plugins(self)
         return self
 
     @property

@@ -1,9 +1,11 @@
 """A scenario's plants, per-robot laws and safety filter: the checks of the [plant] and [safety]
 sections (swarm.scenario.specs) against the laws, and the cores and plant objects built from them.
 
-A law drives one kind of plant (LawConfig.plant). A mixed formation combines one Chapter 4 law on
-unicycles with one Chapter 5 law on car-likes: both couple the same world-frame errors e_j. The
-Chapter 3 laws couple robot-frame errors and are formation-wide.
+A law drives the plants it names (LawConfig.plant, a plug-in's `plants`; a plug-in plant may stand
+in for others, its `drives_like`). A mixed formation combines one Chapter 4 law on unicycles with
+one Chapter 5 law on car-likes: both couple the same world-frame errors e_j. The Chapter 3 laws
+couple robot-frame errors and are formation-wide. Plug-in laws and plants are probed once on the
+scenario's initial states (swarm.scenario.probe) when it is validated.
 
 The functions read a scenario through ScenarioView (and its robots through RobotView): the parts
 of swarm.scenario.model.Scenario they use, so that model.py can call them and this module needs
@@ -17,17 +19,31 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
+from pydantic import BaseModel
 
-from swarm.core.carlike import DEFAULT_PHI_MAX_RAD
 from swarm.core.gains import FormationGains
 from swarm.core.general import ExtraGains, GeneralCore
 from swarm.core.geometry import FloatArray
 from swarm.core.laws import LawConfig
+from swarm.core.laws.protocol import declared_reads
 from swarm.core.plant import ActuatorLimits, SimulatedUnicycles
 from swarm.core.plants import PlantRows, SimulatedPlants
 from swarm.core.reference import HeadingMode, Shape, Trajectory
+from swarm.core.registry import BoundLaw, bind_law, law_type
 from swarm.core.step import FormationCore
-from swarm.scenario.specs import CarLikePlant, DynamicUnicyclePlant, PlantSpec, SafetySpec, UnicyclePlant
+from swarm.scenario.specs import (
+    CarLikePlant,
+    DynamicUnicyclePlant,
+    PlantSpec,
+    PluginLaw,
+    PluginPlant,
+    SafetySpec,
+    UnicyclePlant,
+    plant_class,
+    plant_params,
+)
+
+LawSpec = LawConfig | PluginLaw
 
 
 class RobotView(Protocol):
@@ -40,7 +56,7 @@ class RobotView(Protocol):
     @property
     def plant(self) -> PlantSpec | None: ...
     @property
-    def law(self) -> LawConfig | None: ...
+    def law(self) -> LawSpec | None: ...
 
 
 class ReferenceView(Protocol):
@@ -81,7 +97,7 @@ class ScenarioView(Protocol):
     @property
     def size(self) -> int: ...
     @property
-    def law(self) -> LawConfig: ...
+    def law(self) -> LawSpec: ...
     @property
     def plant(self) -> PlantSpec: ...
     @property
@@ -92,19 +108,24 @@ class ScenarioView(Protocol):
     def limits(self) -> LimitsView: ...
     @property
     def safety(self) -> SafetySpec | None: ...
+    @property
+    def dt_s(self) -> float: ...
     def formation_gains(self) -> FormationGains: ...
 
 
-#: What Robot.initial holds for each plant, after (x, y, theta).
-_EXTRA_STATE = {"unicycle": (), "carlike": ("phi",), "dynamic-unicycle": ("v", "omega")}
-
-
-def robot_laws(s: ScenarioView) -> list[LawConfig]:
+def robot_laws(s: ScenarioView) -> list[LawSpec]:
     return [r.law if r.law is not None else s.law for r in s.robots]
 
 
-def robot_plants(s: ScenarioView) -> list[UnicyclePlant | DynamicUnicyclePlant | CarLikePlant]:
+def robot_plants(s: ScenarioView) -> list[PlantSpec]:
     return [r.plant if r.plant is not None else s.plant for r in s.robots]
+
+
+def has_plugins(s: ScenarioView) -> bool:
+    """Whether a robot runs a plug-in law or is a plug-in plant."""
+    return any(isinstance(x, PluginLaw) for x in robot_laws(s)) or any(
+        isinstance(p, PluginPlant) for p in robot_plants(s)
+    )
 
 
 def chapter4_only(s: ScenarioView) -> bool:
@@ -116,23 +137,42 @@ def chapter4_only(s: ScenarioView) -> bool:
     )
 
 
+def law_reads(law: LawSpec) -> tuple[str, ...]:
+    """The neighbour fields a law reads (swarm.core.laws.protocol)."""
+    return declared_reads(law_type(law.name))
+
+
 def exchanges(s: ScenarioView) -> int:
-    """2 where car-likes need the neighbours' e_j' of the same instant (swarm.core.step), else 1."""
-    return 2 if any(law.chapter == 5 for law in robot_laws(s)) else 1
+    """2 where a law needs the neighbours' e_j' of the same instant (the car-likes'; swarm.core.step), else 1."""
+    return 2 if any("e_rate" in law_reads(law) for law in set(robot_laws(s))) else 1
 
 
 def plant_rows(s: ScenarioView, indices: Sequence[int] | None = None) -> PlantRows:
+    """The plant models of robots `indices` (default all), robots with equal [plant] sections sharing one."""
     plants = robot_plants(s)
     idx = range(s.size) if indices is None else indices
-    pick = [plants[i] for i in idx]
+    made: dict[BaseModel, object] = {}
+    models = []
+    for i in idx:
+        spec = plants[i]
+        if spec not in made:
+            cls, params = plant_class(spec), plant_params(spec)
+            made[spec] = cls(params) if params is not None else cls()
+        models.append(made[spec])
+    return PlantRows(tuple(models))
 
-    def col(name: str, default: float = np.nan) -> FloatArray:
-        return np.array([float(getattr(p, name, default)) for p in pick])
 
-    kinds = tuple(p.kind for p in pick)
-    return PlantRows(
-        kinds, col("wheelbase_m"), col("phi_max_rad", DEFAULT_PHI_MAX_RAD), col("mass_kg"), col("inertia_kg_m2")
-    )
+def bound_laws(s: ScenarioView, indices: Sequence[int]) -> list[BoundLaw]:
+    """Each robot's law object (robots with equal laws sharing one)."""
+    laws = robot_laws(s)
+    made: dict[LawSpec, BoundLaw] = {}
+    out = []
+    for i in indices:
+        law = laws[i]
+        if law not in made:
+            made[law] = law.bound() if isinstance(law, PluginLaw) else bind_law(law)
+        out.append(made[law])
+    return out
 
 
 def extra_gains(s: ScenarioView) -> ExtraGains:
@@ -155,10 +195,10 @@ def make_core(s: ScenarioView, indices: Sequence[int] | None = None) -> Formatio
     safety = s.safety.config() if s.safety is not None else None
     limits = s.limits.actuator_limits()
     if chapter4_only(s):
+        assert isinstance(s.law, LawConfig)  # a Chapter 4 law
         return FormationCore(s.law, ref.trajectory, ref.shape, ref.heading, s.formation_gains(), limits, idx, safety)
-    laws = robot_laws(s)
     return GeneralCore(
-        [laws[i] for i in idx],
+        bound_laws(s, idx),
         plant_rows(s, idx),
         ref.trajectory,
         ref.shape,
@@ -179,7 +219,7 @@ def make_plants(
     idx = list(range(s.size) if indices is None else indices)
     start = [s.robots[i].initial for i in idx] if states is None else states
     limits = s.limits.actuator_limits()
-    if all(p.kind == "unicycle" for p in robot_plants(s)):
+    if all(isinstance(p, UnicyclePlant) for p in robot_plants(s)):
         return SimulatedUnicycles([list(r)[:3] for r in start], limits)
     return SimulatedPlants(plant_rows(s, idx), start, limits)
 
@@ -188,18 +228,20 @@ def validate(s: ScenarioView) -> None:
     """The plant, law, gain and safety rules above, with readable errors (called by Scenario)."""
     laws, plants = robot_laws(s), robot_plants(s)
     for r, law, plant in zip(s.robots, laws, plants, strict=True):
-        if law.plant != plant.kind:
+        cls = plant_class(plant)
+        if not {plant.kind, cls.kind, *getattr(cls, "drives_like", ())} & set(law.plants):
             raise ValueError(
-                f"robot {r.id} runs law {law.name!r}, which drives {law.plant!r} robots, but its plant is "
-                f"{plant.kind!r}: give it (or [plant]) kind = {law.plant!r}"
+                f"robot {r.id} runs law {law.name!r}, which drives {' or '.join(map(repr, law.plants))} robots, "
+                f"but its plant is {plant.kind!r}: give it (or [plant]) kind = {law.plant!r}"
                 + {"carlike": " with wheelbase_m", "dynamic-unicycle": " with mass_kg and inertia_kg_m2"}.get(
                     law.plant, ""
                 )
             )
-        extra = _EXTRA_STATE[plant.kind]
-        if len(r.initial) not in (3, 3 + len(extra)):
-            want = ", ".join(("x", "y", "theta", *extra))
+        state = tuple(cls.state)
+        if len(r.initial) not in (3, len(state)):
+            want = ", ".join(state)
             raise ValueError(f"robot {r.id}: initial has {len(r.initial)} values; a {plant.kind} takes ({want})")
+    plant_rows(s)  # one state layout for the whole formation (raises if the plants' layouts disagree)
     chapters = {law.chapter for law in laws}
     if 3 in chapters and len(set(laws)) > 1:
         raise ValueError(
@@ -218,7 +260,7 @@ def validate(s: ScenarioView) -> None:
             'the car-like laws drive forwards (Theorem 5.2.1 needs v_i^d > 0): reference.heading = "forward"'
         )
     _validate_gains(s, laws)
-    if any(p.kind == "dynamic-unicycle" for p in plants) and s.limits != type(s.limits)():
+    if any(not getattr(plant_class(p), "limited", True) for p in plants) and s.limits != type(s.limits)():
         raise ValueError(
             "[limits] bound (v, omega), the inputs of kinematic plants; the dynamic unicycle takes force and torque "
             "(its v, omega are states): remove [limits]"
@@ -231,7 +273,7 @@ def validate(s: ScenarioView) -> None:
             raise ValueError('[safety] needs finite actuator limits: set [limits] (e.g. preset = "epuck")')
 
 
-def _validate_gains(s: ScenarioView, laws: list[LawConfig]) -> None:
+def _validate_gains(s: ScenarioView, laws: list[LawSpec]) -> None:
     g = s.gains
     names = {law.name for law in laws}
     needs = {
@@ -281,10 +323,13 @@ __all__ = [
     "SafetySpec",
     "ScenarioView",
     "UnicyclePlant",
+    "bound_laws",
     "chapter4_only",
     "exchanges",
     "extra_gains",
+    "has_plugins",
     "initial_states",
+    "law_reads",
     "make_core",
     "make_plants",
     "plant_rows",

@@ -41,8 +41,11 @@ def _euler_limit(a: np.ndarray) -> tuple[float, float]:
 
 
 def general_stability_limit(s: Scenario) -> StabilityLimit:
-    """The estimate of the module docstring, for the Chapter 3 and Chapter 5 laws and mixed formations."""
+    """The estimate of the module docstring, for the Chapter 3 and Chapter 5 laws and mixed formations
+    (none for a plug-in law: its dynamics are its own)."""
     laws = robot_laws(s)
+    if any(law.chapter == 0 for law in laws):
+        return StabilityLimit(math.inf, 0.0, "none: a plug-in law, no estimate")
     g = s.formation_gains()
     n = s.size
     _, _, w_d = reference_samples(s, 50.0)

@@ -1,9 +1,9 @@
-"""The [plant] and [safety] sections of a scenario (Scenario.plant, Robot.plant, Scenario.safety):
-their models, and the plant kind a section without `kind` takes from its law. swarm.scenario.plants
-checks them against the laws and builds the cores and plants from them.
+"""The [plant], [law] and [safety] sections of a scenario (Scenario.plant, Robot.plant, Scenario.law,
+Robot.law, Scenario.safety): their models, and the plant kind a section without `kind` takes from
+its law. swarm.scenario.plants checks them against the laws and builds the cores and plants.
 
     [plant]                      # every robot's, unless a robot gives its own
-    kind = "carlike"             # "unicycle" (default) | "dynamic-unicycle" | "carlike"
+    kind = "carlike"             # "unicycle" (default) | "dynamic-unicycle" | "carlike" | a plug-in
     wheelbase_m = 0.1            # carlike: l; phi_max_rad (default pi/2 - 1e-3) the steering stop
                                  # dynamic-unicycle: mass_kg, inertia_kg_m2
 
@@ -13,19 +13,35 @@ checks them against the laws and builds the cores and plants from them.
     plant = { kind = "carlike", wheelbase_m = 0.1 }    # this robot's plant
     law = { name = "carlike-backstepping", chi = { kind = "atan", bound = 0.05 } }   # this robot's law
 
+    [law]                        # a plug-in law: by entry point name or import path, with its Params
+    name = "mypkg.laws:Consensus"
+    k = 0.5
+
     [safety]                     # the distributed CBF filter (swarm.core.safety), kinematic unicycles
     safety_distance_m = 0.08     # d_s; sensing_radius_m R_s; gamma; lookahead_m a; neighbour_speed_m_s v_o
+
+A name that is not a built-in law (swarm.core.laws.LAW_EQUATIONS) or plant kind is a plug-in,
+found by swarm.core.registry; its other keys are its parameters, validated by its Params model.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, model_validator
 
-from swarm.core.carlike import DEFAULT_PHI_MAX_RAD
+from swarm.core.geometry import FloatArray
 from swarm.core.laws import LawConfig
+from swarm.core.plant_models import CarLikePlant, DynamicUnicyclePlant, UnicyclePlant
+from swarm.core.registry import (
+    BoundLaw,
+    PluginError,
+    is_builtin_law,
+    is_builtin_plant,
+    law_type,
+    make_law,
+    plant_type,
+)
 from swarm.core.safety import SafetyConfig
 
 
@@ -33,29 +49,124 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class UnicyclePlant(_Model):
-    """The kinematic unicycle (4.1) = (3.1): inputs (v, omega), state (x, y, theta)."""
-
-    kind: Literal["unicycle"] = "unicycle"
-
-
-class DynamicUnicyclePlant(_Model):
-    """The dynamic unicycle (3.21): inputs force F and torque tau, state (x, y, theta, v, omega)."""
-
-    kind: Literal["dynamic-unicycle"] = "dynamic-unicycle"
-    mass_kg: float = Field(gt=0)
-    inertia_kg_m2: float = Field(gt=0)
-
-
-class CarLikePlant(_Model):
-    """The car-like robot (5.1): inputs v and the steering rate omega, state (x, y, theta, phi)."""
-
-    kind: Literal["carlike"] = "carlike"
-    wheelbase_m: float = Field(gt=0)
-    phi_max_rad: float = Field(default=DEFAULT_PHI_MAX_RAD, gt=0, lt=math.pi / 2)
+def _validated(label: str, cls: type[Any], extra: dict[str, Any]) -> BaseModel | None:
+    """A plug-in's parameters through its Params (None if it has none and none were given)."""
+    params = getattr(cls, "Params", None)
+    if params is None:
+        if extra:
+            raise PluginError(f"{label}: takes no parameters (its class has no Params), got {', '.join(extra)}")
+        return None
+    try:
+        return params.model_validate(extra)
+    except ValidationError as exc:
+        what = "; ".join(f"{'.'.join(map(str, e['loc'])) or '(all)'}: {e['msg']}" for e in exc.errors())
+        raise PluginError(f"{label}: invalid parameters: {what}") from None
 
 
-PlantSpec = Annotated[UnicyclePlant | DynamicUnicyclePlant | CarLikePlant, Field(discriminator="kind")]
+class PluginLaw(BaseModel):
+    """A plug-in law (a class following swarm.core.laws.protocol.Law) and its parameters. It
+    answers what the rest of swarm asks of a LawConfig: no thesis chapter (0), nothing saturated."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    name: str
+    _class: type[Any] = PrivateAttr()
+    _params: BaseModel | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _resolve(self) -> PluginLaw:
+        self._class = law_type(self.name)
+        self._params = _validated(f"law plug-in {self.name!r}", self._class, dict(self.model_extra or {}))
+        return self
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.model_dump_json()))
+
+    def bound(self) -> BoundLaw:
+        """A new law object with these parameters, bound for the core."""
+        return make_law(self.name, self._class, self._params)
+
+    @property
+    def params(self) -> BaseModel | None:
+        return self._params
+
+    @property
+    def plants(self) -> tuple[str, ...]:
+        return tuple(self._class.plants)
+
+    @property
+    def plant(self) -> str:
+        return self.plants[0]
+
+    chapter: ClassVar[int] = 0
+    saturated: ClassVar[bool] = False
+    tracks: ClassVar[bool] = True
+    world_frame: ClassVar[bool] = True
+    position_slope: ClassVar[float] = 1.0
+    normaliser: ClassVar[str] = "thesis"
+    alpha: ClassVar[None] = None
+    beta: ClassVar[None] = None
+    gamma: ClassVar[None] = None
+    chi: ClassVar[None] = None
+
+    def heading_slope(self, c_theta: FloatArray) -> FloatArray:
+        return c_theta
+
+
+class PluginPlant(BaseModel):
+    """A plug-in plant (a model class following swarm.core.plant_models.PlantModel) and its parameters."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    kind: str
+    _class: type[Any] = PrivateAttr()
+    _params: BaseModel | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _resolve(self) -> PluginPlant:
+        self._class = plant_type(self.kind)
+        self._params = _validated(f"plant plug-in {self.kind!r}", self._class, dict(self.model_extra or {}))
+        return self
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.model_dump_json()))
+
+    @property
+    def model_class(self) -> type[Any]:
+        return self._class
+
+    @property
+    def params(self) -> BaseModel | None:
+        return self._params
+
+
+def _law_tag(v: Any) -> str:
+    name = v.get("name", "tracking-coordination") if isinstance(v, dict) else getattr(v, "name", "")
+    return "builtin" if is_builtin_law(str(name)) else "plugin"
+
+
+def _plant_tag(v: Any) -> str:
+    kind = str(v.get("kind", "unicycle") if isinstance(v, dict) else getattr(v, "kind", ""))
+    return kind if is_builtin_plant(kind) else "plugin"
+
+
+LawSpec = Annotated[Annotated[LawConfig, Tag("builtin")] | Annotated[PluginLaw, Tag("plugin")], Discriminator(_law_tag)]
+PlantSpec = Annotated[
+    Annotated[UnicyclePlant, Tag("unicycle")]
+    | Annotated[DynamicUnicyclePlant, Tag("dynamic-unicycle")]
+    | Annotated[CarLikePlant, Tag("carlike")]
+    | Annotated[PluginPlant, Tag("plugin")],
+    Discriminator(_plant_tag),
+]
+
+
+def plant_class(spec: BaseModel) -> type[Any]:
+    """The plant model class of a [plant] section."""
+    return spec.model_class if isinstance(spec, PluginPlant) else plant_type(str(getattr(spec, "kind", "")))
+
+
+def plant_params(spec: BaseModel) -> BaseModel | None:
+    return spec.params if isinstance(spec, PluginPlant) else spec
 
 
 class SafetySpec(_Model):
@@ -78,10 +189,16 @@ class SafetySpec(_Model):
 
 
 def _law_plant(law: object) -> str | None:
-    """The plant kind a law (a dict or a LawConfig) drives, if it can be told."""
+    """The plant kind a law (a dict, a LawConfig or a PluginLaw) drives, if it can be told."""
     try:
-        return (law if isinstance(law, LawConfig) else LawConfig.model_validate(law or {})).plant
-    except (ValueError, TypeError):
+        if isinstance(law, LawConfig | PluginLaw):
+            return law.plant
+        data = law if isinstance(law, dict) else {}
+        name = str(data.get("name", "tracking-coordination"))
+        if is_builtin_law(name):
+            return LawConfig.model_validate(data).plant
+        return str(law_type(name).plants[0])
+    except (ValueError, TypeError, AttributeError, IndexError):
         return None
 
 
@@ -107,4 +224,16 @@ def infer_plant_kinds(data: Any) -> Any:
     return data
 
 
-__all__ = ["CarLikePlant", "DynamicUnicyclePlant", "PlantSpec", "SafetySpec", "UnicyclePlant", "infer_plant_kinds"]
+__all__ = [
+    "CarLikePlant",
+    "DynamicUnicyclePlant",
+    "LawSpec",
+    "PlantSpec",
+    "PluginLaw",
+    "PluginPlant",
+    "SafetySpec",
+    "UnicyclePlant",
+    "infer_plant_kinds",
+    "plant_class",
+    "plant_params",
+]

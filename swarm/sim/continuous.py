@@ -6,7 +6,9 @@ atol 1e-13), restarted at every perturbation and every breakpoint of the referen
 omega_vc^d may jump), and sampled on the output grid t_k = k dt. A range graph switches where a
 pair distance crosses its threshold, located as an integration event (swarm.sim.events), so the
 result does not depend on dt; the inputs recorded at t_k use the graph in force at t_k. The
-safety filter is refused: it is a discrete-time barrier condition with no continuous variant.
+safety filter is refused: it is a discrete-time barrier condition with no continuous variant. A
+law that fails (a plug-in that raises or returns non-finite inputs) halts its robot from the first
+instant it failed at; a "law_failed" event records it.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from swarm.core.run import Run
 from swarm.exceptions import ScenarioError
 from swarm.scenario import RangeGraph, Scenario
 from swarm.sim.boundary import act_all, at_tick_boundary, neighbours_at
+from swarm.sim.discrete import law_failed_events
 from swarm.sim.events import ATOL, RTOL, integrate
 
 __all__ = ["ATOL", "RTOL", "simulate_continuous"]
@@ -81,5 +84,9 @@ def simulate_continuous(scenario: Scenario) -> Run:
         q[:, 2] = wrap_angle(q[:, 2])
         obs = core.observe(float(times[k]), q, des, k)
         run.record(k, obs, act_all(core, obs, adjacencies[k], dt), adjacencies[k])
+    failed = {int(ev["agents"][0]): ev for ev in reversed(law_failed_events(core))}  # type: ignore[index]
+    if failed:  # each robot's first failure, in time order with the other events
+        run.events.extend(failed.values())
+        run.events.sort(key=lambda ev: float(ev["t"]))  # type: ignore[arg-type]
     run.finish()
     return run

@@ -5,6 +5,8 @@ input u_k is computed from all states at t_k; each plant is integrated exactly o
 [t_k, t_{k+1}] with u_k held. The tick is swarm.core.step's, with B = N and every state visible;
 a formation with car-likes does its two exchanges at t_k (the speeds and error rates first, then
 the steering), and the safety filter, if the scenario has one, sees every other robot's position.
+A law that fails at t_k (a plug-in that raises or returns non-finite inputs) halts its robot from
+t_k on; a "law_failed" event records it (law_failed_events).
 """
 
 from __future__ import annotations
@@ -13,8 +15,17 @@ import numpy as np
 
 from swarm.core.graph import BoolArray
 from swarm.core.run import Run
+from swarm.core.step import FormationCore
 from swarm.scenario import Scenario
 from swarm.sim.boundary import act_all, at_tick_boundary
+
+
+def law_failed_events(core: FormationCore) -> list[dict[str, object]]:
+    """The core's law failures since the last call as "law_failed" events (robot ids, 1-based)."""
+    return [
+        {"t": f.t, "kind": "law_failed", "agents": [f.index + 1], "law": f.law, "reason": f.reason}
+        for f in core.drain_failures()
+    ]
 
 
 def simulate_discrete(scenario: Scenario) -> Run:
@@ -32,6 +43,7 @@ def simulate_discrete(scenario: Scenario) -> Run:
         previous = adjacency
         obs = core.observe(t, q, des, k)
         cmd = act_all(core, obs, adjacency, dt)
+        run.events.extend(law_failed_events(core))
         run.record(k, obs, cmd, adjacency)
         assert cmd.q_next is not None  # act predicts by default
         q = cmd.q_next

@@ -3,9 +3,11 @@
 Each Chapter 4 law is a pure function of (LocalInputs, LocalGains) -> (v, omega); the same
 functions serve the centralised simulator (a batch of N robots) and each distributed agent (a
 batch of 1). The Chapter 3 laws (swarm.core.laws.chapter3) and the Chapter 5 laws
-(swarm.core.laws.chapter5) take their own inputs; swarm.core.general dispatches to them. A
-LawConfig names one law with the parameters that are the law's own (its saturation functions);
-gains live in the scenario's [gains], masses, inertias and wheelbases in its [plant].
+(swarm.core.laws.chapter5) take their own inputs. Every law reaches the cores as an object of
+the Law protocol (swarm.core.laws.protocol): the thesis's are swarm.core.laws.builtin's,
+registered in swarm.core.registry as plug-ins are. A LawConfig names one built-in law with the
+parameters that are the law's own (its saturation functions): it is that law's Params; gains
+live in the scenario's [gains], masses, inertias and wheelbases in its [plant].
 """
 
 from __future__ import annotations
@@ -118,6 +120,11 @@ class LawConfig(BaseModel):
         if self.name == "cascade-dynamic":
             return "dynamic-unicycle"
         return "carlike" if self.chapter == 5 else "unicycle"
+
+    @property
+    def plants(self) -> tuple[PlantKind, ...]:
+        """The plants the law drives (as a plug-in law declares them)."""
+        return (self.plant,)
 
     @property
     def saturated(self) -> bool:

@@ -5,6 +5,11 @@ them at once (swarm/core/step.py), their displacements, and what their last act 
 
 The desired states come from a grid of ticks evaluated in one call (desired_over, desired_at),
 as the simulator evaluates its whole grid: the reference costs a fraction per tick.
+
+A robot whose law fails (a plug-in that raises or returns non-finite inputs; the core halts it,
+swarm/core/general.py) says so in every state it publishes from then on (AgentState.law_failed,
+LastAct.law_failed): the supervisor records a "law_failed" event and the run ends degraded; the
+other robots go on.
 """
 
 from __future__ import annotations
@@ -59,9 +64,12 @@ class Fleet:
 
     def retune(self, view: FormationView) -> None:
         self.view = view
+        old = getattr(self, "core", None)
         self.core = view.scenario.core([i - 1 for i in self.ids])
+        if old is not None and hasattr(old, "failed_at") and hasattr(self.core, "failed_at"):
+            self.core.failed_at = old.failed_at.copy()  # a robot halted for its law stays halted
         self.two_exchanges = self.core.exchanges == 2
-        self.rates = self.two_exchanges or self.core.state_width == 5  # e_j' or error rates on the wire
+        self.rates = self.two_exchanges or "error_rate" in self.core.reads  # e_j' or error rates on the wire
         self._plant_rows = getattr(self.core, "plants", None)
         self.own = np.array(self.ids, dtype=np.int64)
         self.may = np.zeros((len(self.ids), view.size + 1), dtype=bool)  # by id: who each may couple with
@@ -111,6 +119,8 @@ class Fleet:
         cmd = self.core.act(obs, nbrs, dt, sensed, predict=False)  # the plants integrate (command below)
         b = len(self.ids)
         last = self.last
+        for failure in self.core.drain_failures():
+            self._law_failed(failure.index + 1, failure.law, failure.t, failure.reason)
         last.halted = halted
         if halted:
             v, w = np.zeros(b), np.zeros(b)
@@ -133,6 +143,15 @@ class Fleet:
                     deg,
                 )
             self.health.degree_exceeded += over
+
+    def _law_failed(self, robot: int, law: str, t: float, reason: str) -> None:
+        """Robot `robot`'s law failed at t: it is halted (by the core) and its states say why."""
+        if self.last.law_failed is None:
+            self.last.law_failed = ["" for _ in self.ids]
+        self.last.law_failed[self.index[robot]] = f"law {law!r} at t = {t:.6g} s: {reason}"[:500]
+        log.error(
+            "robot %d: its law %r failed at t = %.6g s (%s); it is halted, the others go on", robot, law, t, reason
+        )
 
     def _note_applied(self, cmd: Commands, halted: bool) -> None:
         """What the state messages report besides the law's (v, omega): the inputs the safety filter

@@ -39,6 +39,7 @@ class LastAct:
     candidates: list[Collection[int]] = field(init=False)  # each robot's range candidates
     nbr_age_max: FloatArray = field(init=False)
     halted: bool = False
+    law_failed: list[str] | None = None  # per robot, why its law failed ("" while it runs; swarm/runtime/node/fleet.py)
 
     def __post_init__(self) -> None:
         b = len(self.ids)
@@ -142,6 +143,10 @@ def _beyond_chapter_4(last: LastAct, obs: Observation) -> list[dict[str, Any]]:
     if obs.error_rate is not None:
         for d, row in zip(out, obs.error_rate.tolist(), strict=True):
             d["error_rate"] = row
+    if last.law_failed is not None:
+        for d, why in zip(out, last.law_failed, strict=True):
+            if why:
+                d["law_failed"] = why
     if last.e_rate is not None:
         for d, row in zip(out, last.e_rate.tolist(), strict=True):
             d["e_rate"] = row

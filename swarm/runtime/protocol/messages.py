@@ -67,6 +67,7 @@ class AgentState(msgspec.Struct, kw_only=True, omit_defaults=True):
     input_applied: list[Finite] = []  # [v, omega] the safety filter let through (empty: v, omega limited)
     safety_active: bool = False  # the safety filter changed this robot's last input
     safety_feasible: bool = True  # ... and met every barrier
+    law_failed: str = ""  # why this robot's law failed (it is halted since); empty while it runs
 
 
 class Reference(msgspec.Struct, kw_only=True):

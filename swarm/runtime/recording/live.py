@@ -12,6 +12,7 @@ import numpy as np
 
 from swarm.core.gains import FormationGains
 from swarm.core.graph import component_count
+from swarm.core.laws import LawConfig
 from swarm.core.metrics import closest_pair, formation_index, lyapunov_on_edges
 from swarm.runtime.protocol.messages import AgentState, Metrics
 from swarm.runtime.recording.listings import Listings
@@ -47,7 +48,7 @@ def snapshot(rec: Recording, k: int) -> dict[str, Any]:
     pairs = pairs.reshape(-1, 2)
     a, b = np.concatenate((pairs[:, 0], pairs[:, 1])), np.concatenate((pairs[:, 1], pairs[:, 0]))
     i_val = float(formation_index(rec.q[k, idx, :2], l[idx])) if idx.size > 1 else 0.0
-    law, g = rec.scenario.law, rec.gains
+    law, g = rec.scenario.law if isinstance(rec.scenario.law, LawConfig) else LawConfig(), rec.gains
     c_pair = g.pair_sigma[idx[a], idx[b]]
     e, th = rec.e[k, idx], rec.theta_e[k, idx]
     v_val = lyapunov_on_edges(law, e, th, g.c_e[idx], a, b, c_pair) if idx.size else 0.0

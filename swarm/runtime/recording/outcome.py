@@ -3,7 +3,9 @@
 summary["runtime"]["stopped"] is one of
     completed    the mission ran to its end with every agent present throughout
     degraded     it ran to its end, but agents were away for a while (runtime["lost"] says who,
-                 when and for how long) or missing from the start of an adopted run
+                 when and for how long), missing from the start of an adopted run, or halted
+                 because their law failed (a "law_failed" event; in runtime["lost"] with
+                 "law_failed": true and back_t None: a halted robot does not come back)
     aborted      it did not run to its end: a supervisor error, every agent gone, agents that never
                  joined, or a supervisor that died (a recording rebuilt by `recover`)
     interrupted  stopped by a signal (Ctrl-C, SIGTERM), whoever was present
@@ -23,6 +25,8 @@ AWAY = ("agent-left", "agent-dropped")
 BACK = ("agent-joined", "agent-resumed")
 #: Events that start the run (a fresh one, or a formation adopted by a new supervisor).
 STARTS = ("run-started", "supervisor-adopted")
+#: The event of a robot halted because its law raised or returned non-finite inputs.
+LAW_FAILED = "law_failed"
 
 
 def outcome(requested: str, ran_to_end: bool, lost: list[dict[str, Any]]) -> str:
@@ -48,6 +52,14 @@ class Presence:
     def __init__(self) -> None:
         self.away: dict[int, float] = {}
         self.gaps: list[tuple[int, float, float]] = []
+        self.failed: dict[int, float] = {}  # agent -> when its law failed (halted for good)
+
+    def law_failed(self, agent: int, t: float) -> bool:
+        """Agent's law failed at t (it is halted); True the first time."""
+        if agent in self.failed:
+            return False
+        self.failed[agent] = t
+        return True
 
     def left(self, agent: int, t: float) -> bool:
         """Agent went away at mission time t; True if it was present."""
@@ -68,10 +80,15 @@ class Presence:
         rows: list[tuple[int, float, float | None]] = [(a, left, back) for a, left, back in self.gaps]
         rows += [(a, left, None) for a, left in self.away.items()]
         rows.sort(key=lambda r: (r[1], r[0]))
-        return [
+        out: list[dict[str, Any]] = [
             {"agent": a, "left_t": left, "back_t": back, "gap_s": max(0.0, (end_t if back is None else back) - left)}
             for a, left, back in rows
         ]
+        out += [
+            {"agent": a, "left_t": t, "back_t": None, "gap_s": max(0.0, end_t - t), "law_failed": True}
+            for a, t in sorted(self.failed.items(), key=lambda item: (item[1], item[0]))
+        ]
+        return out
 
     @classmethod
     def from_events(cls, events: Iterable[Mapping[str, Any]]) -> Presence:
@@ -95,7 +112,10 @@ class Presence:
             elif started and kind in BACK:
                 for a in ev.get("agents", ()):
                     p.back(int(a), t)
+            elif kind == LAW_FAILED:
+                for a in ev.get("agents", ()):
+                    p.law_failed(int(a), t)
         return p
 
 
-__all__ = ["AWAY", "BACK", "EXIT_CODES", "STARTS", "STOPPED", "Presence", "exit_code", "outcome"]
+__all__ = ["AWAY", "BACK", "EXIT_CODES", "LAW_FAILED", "STARTS", "STOPPED", "Presence", "exit_code", "outcome"]
