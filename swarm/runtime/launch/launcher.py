@@ -45,6 +45,7 @@ from typing import Any
 from rich.console import Console
 from rich.live import Live
 
+from swarm.core.registry import plugin_roots
 from swarm.runtime.bus.zenoh_bus import ZenohBus, zenoh_config
 from swarm.runtime.launch.children import NOT_RESTARTED, Child, free_port, restart_delay_s, stop_all
 from swarm.runtime.launch.plan import RESTART_POLICIES, Plan, commands
@@ -69,6 +70,8 @@ class _Launch:
         self.robots = {name: chunk for _, name, chunk in plan.robot_processes()}
         self.env = {k: v for k, v in os.environ.items() if not k.upper().startswith("SWARM_")}
         self.env["PYTHONUNBUFFERED"] = "1"
+        if roots := plugin_roots():  # plug-ins imported from beside the scenario or the script: children too
+            self.env["PYTHONPATH"] = os.pathsep.join([*roots, *filter(None, [self.env.get("PYTHONPATH")])])
         self.children: dict[str, Child] = {}
         self.stop_requested = threading.Event()
         self.aborted: str | None = None  # why the launcher stopped the run itself
@@ -227,7 +230,10 @@ class _Launch:
     # ---- the whole launch ----
 
     def run(self, status: bool) -> LaunchResult:
-        old = {s: signal.signal(s, lambda *_: self.stop_requested.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        # Only the main thread may take signals: a launch in a worker thread (swarm.launch_async) runs to its end.
+        main = threading.current_thread() is threading.main_thread()
+        signals = (signal.SIGINT, signal.SIGTERM) if main else ()
+        old = {s: signal.signal(s, lambda *_: self.stop_requested.set()) for s in signals}
         self.write_commands()
         self.say(f"launch of {self.plan.scenario.name}: restart policy {self.plan.restart}", quiet=True)
         try:

@@ -54,6 +54,7 @@ class Inlet:
         self.watch = RunningFormation()  # realtime, before the run: a formation running already?
         self.states_in: Handoff[Sample] | None = None
         self._tasks: set[asyncio.Future[None]] = set()
+        self.law_failed: set[int] = set()  # agents whose states said their law failed (once each)
 
     def declare(self, stack: contextlib.ExitStack, loop: asyncio.AbstractEventLoop) -> None:
         k, bus = self.keys, self.bus
@@ -84,7 +85,7 @@ class Inlet:
             state.changed.set()
             return
         if state.mode == "lockstep":
-            admitted = self.intake.admit(s, state.mission_time(), state.issued_k)
+            admitted = self.intake.admit(s, state.latest_allowed_t(), state.issued_k)
         else:
             admitted = self.intake.admit(s, state.mission_time() if state.clock.ready else None)
         if admitted:
@@ -112,12 +113,12 @@ class Inlet:
             return
         # The mission time once per log: lockstep's moves only when the run loop completes a tick,
         # realtime's by the microseconds this loop takes. Otherwise each state as _take, accept take it.
-        now = state.mission_time()
+        now, allowed_t = state.mission_time(), state.latest_allowed_t()
         last_tick = state.issued_k if state.mode == "lockstep" else None
         admit, record = self.intake.admit, self._record
         taken = False
         for payload in msg.states:
-            if (s := decode(agent, payload)) is not None and admit(s, now, last_tick):
+            if (s := decode(agent, payload)) is not None and admit(s, allowed_t, last_tick):
                 record(s, payload, now)
                 taken = True
         if taken:
@@ -139,6 +140,9 @@ class Inlet:
             state.revision_of[agent] = s.ref_revision
             if state.roster.heard(agent):
                 self.outlet.event("agent-resumed", [agent], t=min(s.t, now))
+        if s.law_failed and agent not in self.law_failed:  # the robot is halted: the run is degraded
+            self.law_failed.add(agent)
+            self.outlet.event("law_failed", [agent], t=s.t, reason=s.law_failed)
         if (drops := self.recorder.receive(s)) is not None:
             self.outlet.event("messages-dropped", [agent], counts=drops)
         if self.archive.stream is not None:

@@ -127,6 +127,13 @@ class RunState:
             return max(min(self.done_k + 1, self.mission.lockstep_ticks[-1]), 0) * self.period_s
         return self.clock.now() if self.clock.ready else 0.0
 
+    def latest_allowed_t(self) -> float:
+        """The mission time states may be stamped up to (plus the intake's window): lockstep, the
+        last tick issued (a window of ticks runs ahead of the tick in progress); realtime, the clock."""
+        if self.mode == "lockstep":
+            return max(self.issued_k, 0) * self.period_s
+        return self.mission_time()
+
     @property
     def t0(self) -> float | None:
         """The local instant of mission time 0; None before the run started or was adopted."""
