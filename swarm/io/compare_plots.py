@@ -21,7 +21,7 @@ import numpy as np
 
 from swarm.core.geometry import FloatArray
 from swarm.io.compare import NOMINAL, Measured
-from swarm.io.plots import _save
+from swarm.io.plots import save_figure
 
 STYLES = ("-", "--", ":", "-.")
 
@@ -38,7 +38,7 @@ def _by_entry(measured: list[Measured]) -> dict[str, list[Measured]]:
     return out
 
 
-def _paths(out: Path, entry: str, runs: list[Measured], spans: list[tuple[float, float]]) -> Path:
+def _paths(out: Path, entry: str, runs: list[Measured], spans: list[tuple[float, float]], fmt: str, dpi: int) -> Path:
     cols = [*spans, (0.0, float(runs[0].t[-1]))] if len(spans) > 1 else spans
     n = runs[0].q.shape[1]
     colours = plt.cm.tab10(np.arange(n) % 10)
@@ -55,10 +55,10 @@ def _paths(out: Path, entry: str, runs: list[Measured], spans: list[tuple[float,
             ax.set_aspect("equal", adjustable="datalim")
     axes[0][-1].legend(fontsize=7, loc="best")
     fig.suptitle(f"{entry}: desired (solid) and actual (dashed) paths")
-    return _save(fig, out / f"paths-{entry}.png")
+    return save_figure(fig, out / f"paths-{entry}", fmt, dpi)
 
 
-def _index(out: Path, groups: dict[str, list[Measured]]) -> Path:
+def _index(out: Path, groups: dict[str, list[Measured]], fmt: str, dpi: int) -> Path:
     fig, axes = plt.subplots(len(groups) + 1, 1, figsize=(8, 2.4 * (len(groups) + 1)), sharex=True, squeeze=False)
     top = axes[0][0]
     for entry, runs in groups.items():
@@ -77,10 +77,10 @@ def _index(out: Path, groups: dict[str, list[Measured]]) -> Path:
     for (ax,) in axes:
         ax.set_ylabel("I [m²]")
     axes[-1][0].set_xlabel("t [s]")
-    return _save(fig, out / "index_I.png")
+    return save_figure(fig, out / "index_I", fmt, dpi)
 
 
-def _errors(out: Path, groups: dict[str, list[Measured]]) -> Path:
+def _errors(out: Path, groups: dict[str, list[Measured]], fmt: str, dpi: int) -> Path:
     fig, axes = plt.subplots(len(groups), 2, figsize=(11, 2.6 * len(groups)), sharex=True, squeeze=False)
     for (entry, runs), row in zip(groups.items(), axes, strict=True):
         for col, (key, label) in enumerate((("e_rms", "RMS_i ‖e_i‖ [m]"), ("sigma_max", "max ‖σ_ij‖ [m]"))):
@@ -94,10 +94,10 @@ def _errors(out: Path, groups: dict[str, list[Measured]]) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("tracking (left) and coordination (right) errors")
-    return _save(fig, out / "errors.png")
+    return save_figure(fig, out / "errors", fmt, dpi)
 
 
-def _summary(out: Path, groups: dict[str, list[Measured]]) -> Path:
+def _summary(out: Path, groups: dict[str, list[Measured]], fmt: str, dpi: int) -> Path:
     variants = list(dict.fromkeys(m.variant for r in groups.values() for m in r))
     x = np.arange(len(groups))
     width = 0.8 / max(1, len(variants))
@@ -114,14 +114,16 @@ def _summary(out: Path, groups: dict[str, list[Measured]]) -> Path:
         ax.set_ylabel(label, fontsize=8)
     axes[-1].set_xticks(x, list(groups), rotation=20, ha="right", fontsize=8)
     axes[0].legend(fontsize=7)
-    return _save(fig, out / "summary.png")
+    return save_figure(fig, out / "summary", fmt, dpi)
 
 
-def plot_comparison(out: Path, measured: list[Measured], spans: list[tuple[float, float]]) -> list[Path]:
-    """Write the figures into out; return their paths."""
+def plot_comparison(
+    out: Path, measured: list[Measured], spans: list[tuple[float, float]], *, fmt: str = "png", dpi: int = 110
+) -> list[Path]:
+    """Write the figures into out as fmt (png, svg, pdf) at dpi; return their paths."""
     groups = _by_entry(measured)
-    written = [_paths(out, entry, runs, spans) for entry, runs in groups.items()]
-    return [*written, _index(out, groups), _errors(out, groups), _summary(out, groups)]
+    written = [_paths(out, entry, runs, spans, fmt, dpi) for entry, runs in groups.items()]
+    return [*written, *(f(out, groups, fmt, dpi) for f in (_index, _errors, _summary))]
 
 
 __all__ = ["plot_comparison"]

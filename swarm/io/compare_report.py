@@ -16,6 +16,8 @@ one's own path only on laws that track: not on pure coordination):
 A finding holds for a law when the number moves the stated way by more than REL_TOL of the
 nominal value; it is "supported" when it holds for every law it could be judged on, else "not
 supported" (with how many it held for); "not judged" without the variant or a perturbation.
+`verdict_words` says it in a sentence: for which laws it did not hold, with the numbers, and
+which laws were not judged and why.
 """
 
 from __future__ import annotations
@@ -90,19 +92,32 @@ def variant_of(kind: str, variants: list[GainVariant]) -> GainVariant | None:
     return None
 
 
+#: Why a law was not judged on a finding, by cause (verdict_words groups the laws by it).
+NOT_TRACKING = "no tracking gains: pure coordination"
+NO_PERTURBATION = "no perturbation to measure an excursion after"
+
+
 def judge(numbers: dict[tuple[str, str], dict[str, Any]], variants: list[GainVariant]) -> list[dict[str, Any]]:
-    """The findings from numbers {(entry, variant): numbers}: a pure function of the numbers."""
+    """The findings from numbers {(entry, variant): numbers}: a pure function of the numbers.
+    Each says which laws it held for (evidence) and which it could not be judged on, and why."""
     out = []
     for f in FINDINGS:
         v = variant_of(f.kind, variants)
         evidence = []
+        unjudged: list[dict[str, str]] = []
         for (entry, name), nom in numbers.items():
-            if name != NOMINAL or v is None or (entry, v.name) not in numbers:
+            if name != NOMINAL or v is None:
                 continue
             if f.tracking_laws and not nom.get("tracks", True):
+                unjudged.append({"entry": entry, "why": NOT_TRACKING})
+                continue
+            if (entry, v.name) not in numbers:
+                unjudged.append({"entry": entry, "why": f"no {v.name} run"})
                 continue
             a, b = nom.get(f.metric), numbers[(entry, v.name)].get(f.metric)
             if a is None or b is None:
+                why = NO_PERTURBATION if f.metric == "excursion_m" else f"no {METRIC_LABEL[f.metric]} measured"
+                unjudged.append({"entry": entry, "why": why})
                 continue
             holds = b < a * (1 - REL_TOL) if f.lower else b > a * (1 + REL_TOL) + 1e-12
             change = (b - a) / a if a else None
@@ -119,9 +134,53 @@ def judge(numbers: dict[tuple[str, str], dict[str, Any]], variants: list[GainVar
                 "held": held,
                 "judged": len(evidence),
                 "evidence": evidence,
+                "lower": f.lower,
+                "not_judged": unjudged,
+                "kind": f.kind,
             }
         )
     return out
+
+
+def _laws(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _failed(c: dict[str, Any], e: dict[str, Any]) -> str:
+    """One law the finding does not hold for: its numbers and which way they went."""
+    a, b = e["nominal"], e["variant"]
+    unit = " m" if c["metric"].endswith("_m") else ""
+    pct = "" if e["change"] is None else f", {e['change'] * 100:+.1f} %"
+    wanted = "fall" if c["lower"] else "rise"
+    if (b < a) == c["lower"] and b != a:
+        went = f"{'fell' if c['lower'] else 'rose'} by less than {REL_TOL:.0%}"
+    else:
+        went = "did not change" if b == a else f"{'rose' if c['lower'] else 'fell'} instead"
+    return f"{e['entry']} ({_num(a)}{unit} → {_num(b)}{unit}{pct}: {went}; the finding needs it to {wanted})"
+
+
+def verdict_words(c: dict[str, Any]) -> str:
+    """A finding's verdict in a sentence: for how many laws it held, for which it did not and by what
+    numbers, and which laws it could not be judged on and why."""
+    metric = METRIC_LABEL.get(c["metric"], c["metric"])
+    if c["variant"] is None:
+        wanted = "tracking stronger than coupling" if c.get("kind") == "tracking" else "coupling stronger than tracking"
+        return f"not judged: the controllers file has no gain variant with {wanted}"
+    parts = []
+    if c["judged"]:
+        n, held = c["judged"], c["held"]
+        every = "the one law judged" if n == 1 else f"each of the {n} laws judged"
+        parts.append(f"holds for {every if held == n else f'{held} of {n} laws'} ({metric}, nominal → {c['variant']})")
+        failed = [_failed(c, e) for e in c["evidence"] if not e["holds"]]
+        if failed:
+            parts.append("not for " + "; ".join(failed))
+    reasons: dict[str, list[str]] = {}
+    for x in c.get("not_judged", []):
+        reasons.setdefault(x["why"], []).append(x["entry"])
+    if reasons:
+        parts.append("not judged on " + ", ".join(f"{_laws(names)} ({why})" for why, names in reasons.items()))
+    text = "; ".join(parts) or "no law to judge it on"
+    return text if text.startswith(c["verdict"]) else f"{c['verdict']}: {text}"
 
 
 def _shown(path: str) -> str:
@@ -233,6 +292,8 @@ def markdown(
         "",
         f"A finding holds for a law when the number moves the stated way by more than {REL_TOL:.0%}.",
         "",
+        *[f"- {c['statement']}: {verdict_words(c)}" for c in claims],
+        "",
         "## Figures",
         "",
         *[f"![{f.stem}]({f.name})" for f in figures],
@@ -248,11 +309,15 @@ def write_report(
     ctl: Controllers,
     plan: Plan,
     spans: list[tuple[float, float]],
+    *,
+    fmt: str = "png",
+    dpi: int = 110,
 ) -> dict[str, Any]:
-    """compare.md, compare.json and the figures into out; returns the findings and file names."""
+    """compare.md, compare.json and the figures (fmt: png, svg, pdf, at dpi) into out; returns the
+    findings and file names."""
     out.mkdir(parents=True, exist_ok=True)
     claims = judge({(m.entry, m.variant): m.numbers for m in measured}, ctl.variants)
-    figures = plot_comparison(out, measured, spans)
+    figures = plot_comparison(out, measured, spans, fmt=fmt, dpi=dpi)
     (out / "compare.md").write_text(markdown(scenario_name, mode, measured, claims, ctl, plan, spans, figures))
     data = {
         "scenario": scenario_name,
@@ -270,4 +335,4 @@ def write_report(
     return {"findings": claims, "figures": [f.name for f in figures], "report": str(out / "compare.md")}
 
 
-__all__ = ["FINDINGS", "REL_TOL", "judge", "markdown", "write_report"]
+__all__ = ["FINDINGS", "REL_TOL", "judge", "markdown", "verdict_words", "write_report"]

@@ -1,116 +1,79 @@
 """`swarm report RUN_DIR`: thesis-style figures and a markdown summary of any recorded run.
 
 Reads only the results format (trajectory.csv, summary.json, events.jsonl, scenario.json), so a
-run from the simulator and one from the distributed supervisor are reported the same way.
+run from the simulator and one from the distributed supervisor are reported the same way. The
+report says everything in words and numbers with their units (swarm/io/words.py), never as
+Python values: a missing number is a dash, a settle time never reached is "never".
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from swarm.core.gains import formation_gains_on
-from swarm.core.geometry import FloatArray
-from swarm.core.graph import BoolArray
-from swarm.core.metrics import formation_index, lyapunov, phase_starts
-from swarm.core.run import forward_fill
+from swarm.core.metrics import phase_starts
 from swarm.io.markdown import table
-from swarm.io.plots import plot_run
-from swarm.results import read_trajectory_csv
+from swarm.io.plots import plot_links, plot_run
+from swarm.io.recorded import load_recorded
+from swarm.io.words import bounds, graph_words, number, perturbations, runtime_words, settle
+from swarm.results import run_metrics
 from swarm.scenario import Scenario
 
 
-def _grid(cols: dict[str, np.ndarray]) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """Columns as (T, N) arrays on the run's time grid; missing samples filled (swarm.core.run.forward_fill)."""
-    times = np.unique(cols["t"])
-    n = int(cols["agent"].max())
-    k = np.searchsorted(times, cols["t"])
-    i = cols["agent"] - 1
-    out: dict[str, FloatArray] = {}
-    for name in ("x", "y", "theta", "x_d", "y_d", "e_x", "e_y", "theta_e", "v", "omega"):
-        a = np.full((times.size, n), np.nan)
-        a[k, i] = cols[name]
-        out[name] = forward_fill(a)
-    return times, out
+def report(run_dir: Path, out: Path | None = None, *, fmt: str = "png", dpi: int = 110) -> dict[str, Any]:
+    """Write report.md and the figures (fmt: png, svg or pdf, at dpi) into `out` (default
+    RUN_DIR/report, so that the run's own files and `simulate --plot`'s figures stay as they
+    are); return what was written. I and V are the results format's own (swarm.results.run_metrics),
+    on the links the run recorded (swarm.io.recorded)."""
+    out = Path(out) if out is not None else run_dir / "report"
+    rec = load_recorded(run_dir)
+    run, scenario = rec.run, rec.scenario
+    metrics = run_metrics(run, scenario)
+    series = {"I": metrics["I"], "V": metrics["V"], "edges": metrics["edges"]}
+    starts = phase_starts(run.events)
+    figures = plot_run(out, run.t, run.q, run.p_d, run.e, series, starts, fmt=fmt, dpi=dpi)
+    figures += plot_links(out, run.t, run.adjacency, fmt=fmt, dpi=dpi)
+    (out / "report.md").write_text(markdown(rec.summary, scenario, run.q.shape[1], starts[1:], figures))
+    return {"figures": [str(f) for f in figures], "report": str(out / "report.md"), "out": str(out)}
 
 
-def _adjacency(times: FloatArray, n: int, scenario: Scenario, events: list[dict[str, Any]]) -> BoolArray:
-    gains = scenario.formation_gains()
-    if gains.adjacency is not None and not any(str(e["kind"]).startswith("edge-") for e in events):
-        return np.broadcast_to(gains.adjacency, (times.size, n, n)).copy()
-    adj = np.zeros((times.size, n, n), dtype=bool)
-    current = np.zeros((n, n), dtype=bool)
-    changes = sorted(((float(e["t"]), e) for e in events if str(e["kind"]).startswith("edge-")), key=lambda c: c[0])
-    c = 0
-    for r, t in enumerate(times):
-        while c < len(changes) and changes[c][0] <= t + 1e-9:
-            a, b = (int(v) - 1 for v in changes[c][1]["agents"])
-            current[a, b] = current[b, a] = changes[c][1]["kind"] == "edge-added"
-            c += 1
-        adj[r] = current
-    return adj
-
-
-def report(run_dir: Path) -> dict[str, Any]:
-    """Write the figures and report.md into run_dir; return what was written and the key figures."""
-    scenario = Scenario.model_validate_json((run_dir / "scenario.json").read_text())
-    summary = json.loads((run_dir / "summary.json").read_text())
-    events_file = run_dir / "events.jsonl"
-    events = [json.loads(x) for x in events_file.read_text().splitlines() if x] if events_file.exists() else []
-    times, a = _grid(read_trajectory_csv(run_dir / "trajectory.csv"))
-    n = a["x"].shape[1]
-    q = np.stack((a["x"], a["y"], a["theta"]), axis=-1)
-    p_d = np.stack((a["x_d"], a["y_d"]), axis=-1)
-    e = np.stack((a["e_x"], a["e_y"]), axis=-1)
-    l = scenario.reference.shape.evaluate(times).l
-    adj = _adjacency(times, n, scenario, events)
-    gains = scenario.formation_gains()
-    pairs = np.stack([formation_gains_on(gains, m).c_sigma for m in adj])
-    series = {
-        "I": formation_index(q[..., :2], l),
-        "V": lyapunov(scenario.law, e, a["theta_e"], gains.c_e, pairs),
-        "edges": adj.sum(axis=(1, 2)) / 2,
-    }
-    starts = phase_starts(events)
-    figures = plot_run(run_dir, times, q, p_d, e, series, starts)
+def markdown(
+    summary: dict[str, Any], scenario: Scenario, robots: int, perturbed_at: list[float], figures: list[Path]
+) -> str:
+    """report.md: the run in words, its metrics in a table, the figures (beside it)."""
     m = summary.get("metrics", {})
+    tolerance = m.get("settle_tolerance_m")
+    final_e = [x for x in m.get("final_e_norm_m") or [] if isinstance(x, int | float)]
     metrics = [
-        ("I peak / final", f"{m.get('I_peak')} / {m.get('I_final')}"),
-        ("V initial / final", f"{m.get('V_initial')} / {m.get('V_final')}"),
-        ("final max |e_i| [m]", max((x for x in m.get("final_e_norm_m") or [] if x is not None), default=None)),
-        ("final max |sigma_ij| [m]", m.get("final_sigma_max_m")),
-        ("tracking settle [s]", m.get("tracking_settle")),
-        ("coordination settle [s]", m.get("coordination_settle")),
-        ("max |v| [m/s], |omega| [rad/s]", f"{m.get('max_abs_v_m_s')}, {m.get('max_abs_omega_rad_s')}"),
-        ("edges min / max, changes", f"{m.get('edges_min')} / {m.get('edges_max')}, {m.get('edge_changes')}"),
+        ("I peak / final [m²]", f"{number(m.get('I_peak'))} / {number(m.get('I_final'))}"),
+        ("V initial / final", f"{number(m.get('V_initial'))} / {number(m.get('V_final'))}"),
+        ("final max ‖e_i‖", number(max(final_e, default=None), "m")),
+        ("final max ‖σ_ij‖", number(m.get("final_sigma_max_m"), "m")),
+        ("tracking settle", settle(m.get("tracking_settle"), tolerance)),
+        ("coordination settle", settle(m.get("coordination_settle"), tolerance)),
+        ("max |v|, |ω|", f"{number(m.get('max_abs_v_m_s'), 'm/s')}, {number(m.get('max_abs_omega_rad_s'), 'rad/s')}"),
+        (
+            "edges min / max, changes",
+            f"{number(m.get('edges_min'))} / {number(m.get('edges_max'))}, {number(m.get('edge_changes'))}",
+        ),
     ]
+    dt = summary.get("dt_s")
     lines = [
         f"# Run report: {summary.get('scenario', scenario.name)}",
         "",
-        f"- law: `{summary.get('law')}`, mode: `{summary.get('mode')}`, dt: {summary.get('dt_s')} s, "
-        f"duration: {summary.get('duration_s')} s, robots: {n}",
-        f"- graph: `{json.dumps(summary.get('graph'))}`",
-        f"- perturbations at t = {', '.join(f'{s:g}' for s in starts[1:]) or 'none'} s",
+        f"- law {summary.get('law', scenario.law.name)}, mode {summary.get('mode', '—')}, "
+        f"dt {number(dt * 1e3 if isinstance(dt, int | float) else None, 'ms')}, "
+        f"duration {number(summary.get('duration_s'), 's')}, {robots} robots",
+        f"- graph: {graph_words(summary.get('graph'))}",
+        f"- {perturbations(perturbed_at)}",
         "",
-        table([{"metric": k, "value": str(v)} for k, v in metrics], ["metric", "value"]),
+        table([{"metric": k, "value": v} for k, v in metrics], ["metric", "value"]),
     ]
+    for v in summary.get("violations", []):
+        lines += ["", f"Allowed violation [{v.get('condition')}]: {v.get('message')}"]
     if "saturation" in summary:
-        lines += [
-            "",
-            "Saturation bounds: "
-            + ", ".join(f"{k} = {v}" for k, v in summary["saturation"].items() if k.endswith("_holds")),
-        ]
+        lines += ["", f"Saturation bounds: {bounds(summary['saturation'])}."]
     if "runtime" in summary:
-        rt = summary["runtime"]
-        lines += [
-            "",
-            f"Runtime: stopped {rt.get('stopped')}, {rt.get('ticks_recorded')} ticks recorded, "
-            f"{rt.get('samples_missing')} samples missing, asymmetric edge samples "
-            f"{rt.get('asymmetric_edge_samples')}.",
-        ]
+        lines += ["", runtime_words(summary["runtime"])]
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures]
-    (run_dir / "report.md").write_text("\n".join(lines) + "\n")
-    return {"figures": [str(f) for f in figures], "report": str(run_dir / "report.md")}
+    return "\n".join(lines) + "\n"

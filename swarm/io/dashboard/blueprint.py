@@ -16,6 +16,8 @@ SAFETY_ACTIVE_RGB = [255, 191, 0]  # the ring around a robot whose safety filter
 SAFETY_INFEASIBLE_RGB = [255, 0, 64]  # ... and could not meet every barrier
 MIN_DISTANCE_RGB = [230, 230, 230]
 SAFETY_DISTANCE_RGB = [255, 0, 64]  # the d_s line under the min pair distance
+LINK_ROWS_MAX = 16  # the links view draws a row per robot pair up to this many robots (120 pairs)
+LINK_HIGH = 0.6  # a pair's line is raised this much above its row while the link exists
 _PALETTE = np.array(
     [
         [31, 119, 180],
@@ -37,9 +39,17 @@ def colour(agent: int) -> list[int]:
     return [int(c) for c in _PALETTE[(agent - 1) % len(_PALETTE)]]
 
 
+def link_row(a: int, b: int, n: int) -> float:
+    """The row of the links view the pair a < b (1-based, of n robots) is drawn at: 1-2 at the top,
+    then 1-3, ..., (n-1)-n at 1."""
+    before = (a - 1) * n - (a - 1) * a // 2 + (b - a - 1)  # pairs ahead of (a, b) in (1, 2), (1, 3), ...
+    return float(n * (n - 1) // 2 - before)
+
+
 def blueprint(n_robots: int, safety: bool = False) -> rrb.Blueprint:
     """The layout for n_robots; with `safety` (a [safety] section) also the filter's activity plot.
-    Past PER_ROBOT_MAX robots the series are the formation's summary (swarm/io/dashboard/sink.py)."""
+    Past PER_ROBOT_MAX robots the series are the formation's summary (swarm/io/dashboard/sink.py);
+    up to LINK_ROWS_MAX robots, beside the events, the links view (which pair was linked when)."""
     trail = rrb.VisibleTimeRanges(
         rrb.VisibleTimeRange(
             TIMELINE,
@@ -70,11 +80,15 @@ def blueprint(n_robots: int, safety: bool = False) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="metrics", name="I(t), V(t), components"),
         rrb.TimeSeriesView(origin="loop", name=loop),
     )
+    events: Any = rrb.TextLogView(origin="events", name="Events")
+    if n_robots <= LINK_ROWS_MAX:
+        links = rrb.TimeSeriesView(origin="links", name="links: a row per robot pair, raised while linked")
+        events = rrb.Horizontal(events, links, column_shares=[1, 1])
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(plane, series, column_shares=[3, 2]),
-            rrb.TextLogView(origin="events", name="Events"),
-            row_shares=[4, 1],
+            events,
+            row_shares=[3, 1],
         ),
         collapse_panels=True,
     )

@@ -16,6 +16,10 @@ Entities
   errors/e_x/<i>, errors/e_y/<i>   tracking error components
   coordination/sigma_max      largest ||sigma_ij|| over all pairs
   metrics/I, metrics/V, metrics/components   from the supervisor
+  metrics/edges               how many links (mutual edges) the graph has, at each graph frame
+  links/<a>-<b>               the link between robots a < b as a step line: at its row of the links
+                              view (link_row), raised by LINK_HIGH while the link exists (formations
+                              of up to LINK_ROWS_MAX robots)
   proximity/min_distance      the closest pair's distance (supervisor); proximity/safety_distance d_s
   safety/active               how many robots' safety filters changed their input (with [safety])
   loop/rate_hz/<i>, loop/nbr_age_ms/<i>      loop statistics
@@ -37,11 +41,13 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from swarm.core.geometry import FloatArray
 from swarm.io.dashboard.batch import (
     SAFETY_INFEASIBLE,
     SAFETY_OFF,
     Batch,
     CoordinationRows,
+    GraphFrame,
     Layout,
     MetricRows,
     RobotRows,
@@ -49,6 +55,8 @@ from swarm.io.dashboard.batch import (
 )
 from swarm.io.dashboard.blueprint import (
     _PALETTE,
+    LINK_HIGH,
+    LINK_ROWS_MAX,
     MIN_DISTANCE_RGB,
     SAFETY_ACTIVE_RGB,
     SAFETY_DISTANCE_RGB,
@@ -57,6 +65,7 @@ from swarm.io.dashboard.blueprint import (
     TIMELINE,
     blueprint,
     colour,
+    link_row,
 )
 from swarm.io.dashboard.model import PER_ROBOT_MAX
 
@@ -70,11 +79,28 @@ SUMMARY_SERIES = (
 )
 
 
+def link_columns(
+    frames: list[GraphFrame], linked_before: set[tuple[int, int]], n: int
+) -> list[tuple[tuple[int, int], FloatArray]]:
+    """The links view's values at these graph frames, for the pairs linked in one of them or at the
+    frame logged before (so that a link's end is drawn): the pair's row (link_row), plus LINK_HIGH
+    where it is linked. None past LINK_ROWS_MAX robots."""
+    if not 2 <= n <= LINK_ROWS_MAX:
+        return []
+    linked = [set(g.edges) for g in frames]
+    return [
+        ((a, b), link_row(a, b, n) + LINK_HIGH * np.array([(a, b) in s for s in linked], dtype=float))
+        for a, b in sorted(linked_before.union(*linked))
+    ]
+
+
 class RerunSink:
     def __init__(self, rec: rr.RecordingStream) -> None:
         self.rec = rec
-        self._styled: set[int | str] = set()
+        self._styled: set[int | str | tuple[int, int]] = set()
         self._ringed: set[int] = set()  # robots whose last logged safety row drew a ring
+        self._size = 0  # robots in the formation (from the last layout)
+        self._linked: set[tuple[int, int]] = set()  # the links of the last graph frame logged
 
     # ---- time ----
 
@@ -109,6 +135,7 @@ class RerunSink:
             self._at(g.t, g.tick, b.lockstep)
             strips = g.segments.astype(np.float32)  # (E, 2, 2), one strip per edge: Rerun's numpy path
             self.rec.log("plane/graph", rr.LineStrips2D(strips, colors=[[200, 200, 200]], radii=[0.0015 * b.extent]))
+        self._links(b.graphs, b.lockstep)
         if b.metrics is not None:
             self._metrics(b.metrics, b.lockstep)
         for row in b.texts:
@@ -117,8 +144,10 @@ class RerunSink:
 
     def _layout(self, lay: Layout) -> None:
         rec = self.rec
+        self._size = lay.size
         if lay.relayout:
             rec.send_blueprint(blueprint(lay.size, safety=lay.safety_distance is not None))
+            rec.log("metrics/edges", rr.SeriesLines(names=["links"]), static=True)
             if lay.size > PER_ROBOT_MAX:
                 for k, (entity, name) in enumerate(SUMMARY_SERIES):
                     rec.log(entity, rr.SeriesLines(colors=[colour(1 + k % 2)], names=[name]), static=True)
@@ -165,7 +194,13 @@ class RerunSink:
                 indexes=self._index(r.t[ok], r.tick[ok], lockstep),
                 columns=rr.Scalars.columns(scalars=r.rate_hz[ok]),
             )
-        rec.send_columns(f"loop/nbr_age_ms/{i}", indexes=idx, columns=rr.Scalars.columns(scalars=r.nbr_age_ms))
+        ok = ~np.isnan(r.nbr_age_ms)  # (unknown in a replayed run)
+        if ok.any():
+            rec.send_columns(
+                f"loop/nbr_age_ms/{i}",
+                indexes=self._index(r.t[ok], r.tick[ok], lockstep),
+                columns=rr.Scalars.columns(scalars=r.nbr_age_ms[ok]),
+            )
         if i not in self._styled:
             self._styled.add(i)
             col, radius = colour(i), 0.003 * extent
@@ -264,10 +299,10 @@ class RerunSink:
             )
 
     def _metrics(self, m: MetricRows, lockstep: bool) -> None:
-        idx = self._index(m.t, m.tick, lockstep)
-        for name, values in (("I", m.I), ("V", m.V), ("components", m.components)):
-            self.rec.send_columns(f"metrics/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=values))
         for entity, values in (
+            ("metrics/I", m.I),
+            ("metrics/V", m.V),  # (NaN: a replayed run whose V the results cannot form)
+            ("metrics/components", m.components),
             ("proximity/min_distance", m.min_distance),
             ("proximity/safety_distance", m.safety_distance),
             ("safety/active", m.safety_active),
@@ -279,6 +314,22 @@ class RerunSink:
                     indexes=self._index(m.t[ok], m.tick[ok], lockstep),
                     columns=rr.Scalars.columns(scalars=values[ok]),
                 )
+
+    def _links(self, frames: list[GraphFrame], lockstep: bool) -> None:
+        """metrics/edges at each graph frame; links/<a>-<b> (link_columns)."""
+        if not frames:
+            return
+        t = np.array([g.t for g in frames], dtype=float)
+        idx = self._index(t, np.array([g.tick for g in frames], dtype=np.int64), lockstep)
+        counts = np.array([len(g.edges) for g in frames], dtype=float)
+        self.rec.send_columns("metrics/edges", indexes=idx, columns=rr.Scalars.columns(scalars=counts))
+        for (a, b), values in link_columns(frames, self._linked, self._size):
+            if (a, b) not in self._styled:
+                self._styled.add((a, b))
+                style = rr.SeriesLines(colors=[colour(a)], names=[f"{a}-{b}"], interpolation_mode="StepAfter")
+                self.rec.log(f"links/{a}-{b}", style, static=True)
+            self.rec.send_columns(f"links/{a}-{b}", indexes=idx, columns=rr.Scalars.columns(scalars=values))
+        self._linked = set(frames[-1].edges)
 
     # ---- lifetime ----
 
