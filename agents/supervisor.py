@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import logging
 from collections.abc import Sequence
-from pathlib import Path
 
-from swarm.cli.flags import add_flags, add_zenoh_flags, prepare_out, zenoh_conf
+from swarm.cli.flags import OUT_RULE, add_flags, add_zenoh_flags, default_out, prepare_out, zenoh_conf
 from swarm.cli.process import run_node, stop_signals
 from swarm.exceptions import ScenarioError
 from swarm.runtime.bus.zenoh_bus import DEFAULT_SUPERVISOR_ENDPOINT, ZenohBus
@@ -21,7 +20,7 @@ log = logging.getLogger("swarm.supervisor")
 def build_parser(p: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = p or argparse.ArgumentParser(prog="swarm supervisor", description="Run a formation's virtual centre.")
     add_flags(p, "scenario", "mode", "dt", "duration", "graph", "formation", "allow", "join_timeout", "log_level")
-    add_flags(p, "out", out="results directory (default runs/<formation>)")
+    add_flags(p, "out", out=f"results directory (default {OUT_RULE})")
     add_zenoh_flags(p, f"endpoint to listen on (default {DEFAULT_SUPERVISOR_ENDPOINT})")
     return p
 
@@ -34,7 +33,7 @@ async def node(settings: Settings) -> int:
     violations = settings.violations(s, period)  # refuses before opening a session
     if why := runtime_refusal(s):
         raise ScenarioError(why)
-    out = settings.out or Path("runs") / s.formation
+    out = settings.out or default_out(s.name, settings.mode)
     # A directory holding a run is not refused: this supervisor may adopt that run and continue it.
     prepare_out(out, force=True)
     with ZenohBus(zenoh_conf(settings, "supervisor")) as bus:

@@ -296,7 +296,7 @@ def _one_line(name: str, exc: ScenarioError) -> str:
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
         value = err.get("input")
         shown = f" = {value!r}" if isinstance(value, int | float | str | bool) else ""
-        msg = str(err["msg"])
+        msg = str(err["msg"]).removeprefix("Value error, ")  # a validator's own words
         if msg.startswith("Input should be "):
             msg = "must be " + msg.removeprefix("Input should be ")
         wrong.append(f"{where}{shown}: {msg}")

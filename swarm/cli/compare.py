@@ -8,7 +8,6 @@ its trajectory.csv back: bit-identical to discrete, and far slower.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -16,9 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from swarm.cli.flags import add_flags, prepare_out, settings_from
+from swarm.cli.flags import add_figure_flags, add_flags, default_out, prepare_out, settings_from
 from swarm.core.run import Run
 from swarm.exceptions import SwarmError
 from swarm.scenario import Scenario
@@ -27,29 +24,14 @@ Runner = Callable[[Scenario, str], Run]
 
 
 def run_from_results(run_dir: Path, s: Scenario) -> Run:
-    """A Run from a results directory (trajectory.csv, events.jsonl), e.g. a lockstep launch's.
-    The csv holds the applied inputs; they stand for the commanded ones too."""
-    from swarm.io.report import _adjacency, _grid
-    from swarm.results import read_trajectory_csv
+    """The Run recorded in a results directory (swarm.io.recorded), e.g. a lockstep launch's of
+    scenario `s`. The csv holds the applied inputs; they stand for the commanded ones too."""
+    from swarm.io.recorded import load_recorded
 
-    events_file = run_dir / "events.jsonl"
-    events = [json.loads(x) for x in events_file.read_text().splitlines() if x] if events_file.exists() else []
-    t, a = _grid(read_trajectory_csv(run_dir / "trajectory.csv"))
-    v, w = a["v"], a["omega"]
-    return Run(
-        t=t,
-        q=np.stack((a["x"], a["y"], a["theta"]), axis=-1),
-        p_d=np.stack((a["x_d"], a["y_d"]), axis=-1),
-        theta_d=np.zeros_like(v),
-        e=np.stack((a["e_x"], a["e_y"]), axis=-1),
-        theta_e=a["theta_e"],
-        v=v,
-        omega=w,
-        v_applied=v,
-        omega_applied=w,
-        adjacency=_adjacency(t, s.size, s, events),
-        events=events,
-    )
+    recorded = load_recorded(run_dir)
+    if recorded.run.q.shape[1] != s.size:
+        raise SwarmError(f"{run_dir} holds {recorded.run.q.shape[1]} robots' run, not the {s.size} of {s.name!r}")
+    return recorded.run
 
 
 def lockstep_runner(out: Path) -> Runner:
@@ -81,7 +63,7 @@ def _names(text: str | None) -> list[str] | None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from swarm.io.compare import controllers_path, load_controllers, measure, parse_windows, plan, windows
-    from swarm.io.compare_report import write_report
+    from swarm.io.compare_report import verdict_words, write_report
     from swarm.scenario import list_scenarios
 
     name = str(args.scenario)
@@ -101,7 +83,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     boundaries = parse_windows(args.windows) if args.windows else ctl.windows_s
     variants = [] if args.variants == "none" else _names(args.variants)
     todo = plan(base, ctl, _names(args.laws), None if variants is None else [*variants, "nominal"])
-    out = settings.out or Path("runs") / f"compare-{base.name}"
+    out = settings.out or default_out(base.name, "compare")
     prepare_out(out, force=True)  # compare writes compare.md/.json and PNGs, never a run's files
     if (out / "compare.md").exists() and not (settings.force or settings.out is None):
         raise SwarmError(f"--out {out} already holds a comparison: give another directory, or --force")
@@ -124,16 +106,21 @@ def cmd_compare(args: argparse.Namespace) -> int:
             f"RMS max |sigma| {n['coordination_rms_m']:.3g} m ({time.monotonic() - start:.1f} s)"
         )
     spans = windows(boundaries, base)
-    result: dict[str, Any] = write_report(out, base.name, args.compare_mode, measured, ctl, todo, spans)
+    figures = {"fmt": args.figure_format, "dpi": args.dpi}
+    result: dict[str, Any] = write_report(out, base.name, args.compare_mode, measured, ctl, todo, spans, **figures)
     for c in result["findings"]:
-        judged = f" ({c['held']} of {c['judged']} laws)" if c["judged"] else ""
-        print(f"swarm compare: {c['statement']}: {c['verdict']}{judged}")
+        print(f"swarm compare: {c['statement']}: {verdict_words(c)}")
     print(f"swarm compare: {result['report']}, compare.json and {len(result['figures'])} figures in {out}/")
     return 0
 
 
 def add_commands(sub: Any) -> None:
-    sp = sub.add_parser("compare", help="one scenario under several controllers: figures and a markdown table")
+    sp = sub.add_parser(
+        "compare",
+        help="one scenario under several controllers: figures and a markdown table",
+        description="Run one scenario under each controller of its controllers file (and the file's gain "
+        "variants), then write compare.md, compare.json and the figures, and decide Section 6.5's findings.",
+    )
     sp.add_argument("scenario", help="a shipped scenario name (see `swarm scenarios`) or a TOML path")
     sp.add_argument("--laws", help="comma-separated entries of the controllers file (default: all but the drafts)")
     sp.add_argument(
@@ -148,6 +135,7 @@ def add_commands(sub: Any) -> None:
     sp.add_argument("--variants", help="gain variants besides nominal, e.g. strong-tracking, or none (default: all)")
     sp.add_argument("--controllers", help="controllers file (default swarm/scenario/controllers/SCENARIO.toml)")
     add_flags(sp, "duration")
-    add_flags(sp, "out", out="report directory (default runs/compare-SCENARIO)")
+    add_flags(sp, "out", out="report directory (default runs/<scenario>-compare, replaced by the next comparison)")
     add_flags(sp, "force", force="write over a comparison already in --out")
+    add_figure_flags(sp)
     sp.set_defaults(func=cmd_compare)

@@ -1,5 +1,6 @@
 """Command-line flags made from the settings model, the settings of a parsed command line, the
-Zenoh config of each kind of process, and the results directory a command writes to.
+Zenoh config of each kind of process, the results directory a command writes to (and its
+default: OUT_RULE), and the figure options of the commands that draw.
 
 A process declares which settings it reads (`add_flags`); argparse only collects the flags that
 were given, as strings, and `swarm.settings.resolve` layers them over the environment and the
@@ -104,6 +105,44 @@ def zenoh_conf(settings: Settings, role: str) -> zenoh.Config:
         raise SettingsError(f"--zenoh-config: {exc}") from None
 
 
+#: Where a command writes when --out is not given: one rule for every command (README, "Running").
+OUT_RULE = "runs/<scenario>-<mode>"
+
+#: The formats `--format` offers (swarm.io.plots.FIGURE_FORMATS: the same, tested).
+FIGURE_FORMATS = ("png", "svg", "pdf")
+DEFAULT_DPI = 110
+
+
+def default_out(scenario: str, mode: str) -> Path:
+    """The default results directory of a run of `scenario` in `mode` (OUT_RULE): runs/NAME-MODE,
+    the latest run of that scenario and mode, replaced by the next (and said so)."""
+    return Path("runs") / f"{scenario}-{mode}"
+
+
+def _dpi(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a resolution: give a whole number of dots per inch, >= 1")
+    return value
+
+
+def add_figure_flags(p: argparse.ArgumentParser, what: str = "the figures") -> None:
+    """--format {png,svg,pdf} and --dpi N of a command that writes figures."""
+    p.add_argument(
+        "--format",
+        dest="figure_format",
+        choices=FIGURE_FORMATS,
+        default="png",
+        help=f"file format of {what} (default png)",
+    )
+    p.add_argument(
+        "--dpi", type=_dpi, default=DEFAULT_DPI, help=f"resolution of {what} [dots per inch] (default {DEFAULT_DPI})"
+    )
+
+
 #: What makes a directory hold a run (results, or a recording stream).
 RUN_FILES = ("summary.json", "trajectory.csv", "stream")
 
@@ -123,3 +162,19 @@ def prepare_out(out: Path, *, force: bool, flag: str = "--out") -> None:
     except OSError as exc:
         why = exc.strerror or type(exc).__name__
         raise SettingsError(f"{flag} {out} is not a directory swarm can write to ({why})") from None
+
+
+#: The results a run directory holds that the commands reading one need.
+RUN_RESULTS = ("trajectory.csv", "summary.json", "scenario.json")
+
+
+def check_run_dir(run_dir: Path, needs: tuple[str, ...] = RUN_RESULTS) -> Path:
+    """run_dir if it holds the files `needs`; else one SettingsError line saying what is missing."""
+    made = "a run directory is the --out of `swarm simulate` or `swarm launch`"
+    if not run_dir.is_dir():
+        why = "it is a file" if run_dir.exists() else "it does not exist"
+        raise SettingsError(f"{run_dir} is not a run directory: {why} ({made})")
+    missing = [name for name in needs if not (run_dir / name).exists()]
+    if missing:
+        raise SettingsError(f"{run_dir} is not a run directory: {', '.join(missing)} missing ({made})")
+    return run_dir

@@ -7,14 +7,30 @@ import argparse
 import importlib
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from swarm.cli.flags import add_flags, prepare_out, settings_from
+from swarm.cli.flags import (
+    RUN_FILES,
+    add_figure_flags,
+    add_flags,
+    check_run_dir,
+    default_out,
+    prepare_out,
+    settings_from,
+)
 from swarm.exceptions import SwarmError
 
+if TYPE_CHECKING:
+    from swarm.core.run import Run
+    from swarm.scenario import Scenario
+
+#: Where `swarm report RUN_DIR` writes when --out is not given: beside the run's own files (and
+#: `simulate --plot`'s figures, which it would otherwise write over).
+REPORT_DIR = "report"
 BENCHMARKS = ("baseline", "dashboard", "host", "latency", "scale", "lockstep", "fidelity", "fastrt", "tick")
 
 
@@ -32,41 +48,47 @@ def _norms(values: list[float]) -> str:
     )
 
 
+def _limit_ms(limit_s: float | None) -> str:
+    """The sampled-data limit in ms; none (no bound, or a plug-in law with no estimate) as "none"."""
+    return "none" if limit_s is None else f"{limit_s * 1e3:.3g} ms"
+
+
 def table(summary: dict[str, Any]) -> str:
-    """A run's summary.json as an aligned two-column table."""
+    """A run's summary.json as an aligned two-column table, in words and numbers (swarm.io.words)."""
+    from swarm.io.words import bounds, key_words, number, settle, value_words
+
     m = summary["metrics"]
-    settle = ", ".join(f"from {p['from_s']:g}: {p['settle_s']}" for p in m["tracking_settle"])
-    coordination = ", ".join(f"from {p['from_s']:g}: {p['settle_s']}" for p in m["coordination_settle"])
+    tolerance = m.get("settle_tolerance_m")
     rows = [
         ("scenario", summary["scenario"]),
         ("law / mode", f"{summary['law']} / {summary['mode']}"),
-        ("dt / limit", f"{summary['dt_s'] * 1e3:g} ms / {summary['sampled_stability_limit_s'] * 1e3:.3g} ms"),
+        ("dt / limit", f"{summary['dt_s'] * 1e3:g} ms / {_limit_ms(summary['sampled_stability_limit_s'])}"),
         ("duration", f"{summary['duration_s']:g} s"),
-        ("I peak / final", f"{m['I_peak']:.4g} / {m['I_final']:.3g}"),
-        ("V initial / final", f"{m['V_initial']:.4g} / {m['V_final']:.3g}"),
+        ("I peak / final", f"{number(m['I_peak'])} / {number(m['I_final'], digits=3)}"),
+        ("V initial / final", f"{number(m['V_initial'])} / {number(m['V_final'], digits=3)}"),
         ("final ||e_i|| [m]", _norms(m["final_e_norm_m"])),
-        ("final max ||sigma|| [m]", f"{m['final_sigma_max_m']:.3g}"),
-        ("tracking settle [s]", settle),
-        ("coordination settle [s]", coordination),
-        ("max |v|, |omega|", f"{m['max_abs_v_m_s']:.4g} m/s, {m['max_abs_omega_rad_s']:.4g} rad/s"),
+        ("final max ||sigma|| [m]", number(m["final_sigma_max_m"], digits=3)),
+        ("tracking settle", settle(m["tracking_settle"], tolerance)),
+        ("coordination settle", settle(m["coordination_settle"], tolerance)),
+        ("max |v|, |omega|", f"{number(m['max_abs_v_m_s'], 'm/s')}, {number(m['max_abs_omega_rad_s'], 'rad/s')}"),
         ("edges min/max, changes", f"{m['edges_min']}/{m['edges_max']}, {m['edge_changes']}"),
     ]
     if "saturation" in summary:
         sat = summary["saturation"]
-        holds = {k: v for k, v in sat.items() if k.endswith("_holds")}
-        rows.append(("saturation bounds hold", ", ".join(f"{k[:-6]}: {v}" for k, v in holds.items())))
+        rows.append(("saturation bounds", bounds(sat)))
         if "tight_needed_omega_bar" in sat:  # the Chapter 4 saturated laws' (4.48)/(4.49) and the tight bound
+            v_needed = sat.get("4.48_needed_v_bar", sat.get("4.63_needed_v_bar"))
+            w_printed = sat.get("4.49_needed_omega_bar", sat.get("4.64_needed_omega_bar"))
             rows.append(
                 (
-                    "bounds needed (v, w)",
-                    f"{sat.get('4.48_needed_v_bar', sat.get('4.63_needed_v_bar'))}, "
-                    f"printed {sat.get('4.49_needed_omega_bar', sat.get('4.64_needed_omega_bar'))}, "
-                    f"tight {sat['tight_needed_omega_bar']}",
+                    "bounds needed",
+                    f"v {number(v_needed, 'm/s')}; omega {number(w_printed, 'rad/s')} as printed, "
+                    f"{number(sat['tight_needed_omega_bar'], 'rad/s')} tight",
                 )
             )
         needed = {k: v for k, v in sat.items() if k.endswith(("_bound", "_needed")) and not isinstance(v, dict)}
         if needed and "tight_needed_omega_bar" not in sat:
-            rows.append(("bounds", ", ".join(f"{k}: {v}" for k, v in needed.items())))
+            rows.append(("bounds", "; ".join(f"{key_words(k)} {value_words(v)}" for k, v in needed.items())))
     for v in summary["violations"]:
         rows.append(("allowed violation", f"[{v['condition']}] {v['message']}"))
     width = max(len(k) for k, _ in rows)
@@ -83,25 +105,29 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from swarm.api import simulate
     from swarm.core.metrics import edge_counts
-    from swarm.results import run_metrics, summarise, write_results
-    from swarm.scenario.conditions import enforce
-    from swarm.sim import simulate
+    from swarm.results import run_metrics
 
     settings = settings_from(args)
     s = settings.run_scenario(tick=True)
-    violations = enforce(s, settings.allow)
-    out = settings.out or Path("runs/latest")
-    prepare_out(out, force=settings.force or settings.out is None)  # runs/latest: the latest, by its name
-    run = simulate(s, args.sim_mode)
-    summary = summarise(run, s, args.sim_mode, violations)
-    write_results(run, s, summary, out)
+    default = settings.out is None
+    out = settings.out or default_out(s.name, args.sim_mode)
+    replacing = default and any((out / name).exists() for name in RUN_FILES)
+    stream = dashboard_streamer(args)  # refused here, before the run, if it cannot be
+    prepare_out(out, force=settings.force or default)  # the default: the latest run of this scenario and mode
+    result = simulate(s, args.sim_mode, allow=settings.allow)  # checks the theorems' conditions first
+    if replacing:
+        print(f"swarm simulate: replacing the earlier run in {out}/ (--out keeps runs apart)")
+    result.save(out, overwrite=True)
+    run, summary = result.raw, result.summary
+    figures: list[Path] = []
     if args.plot:
-        from swarm.io.plots import plot_run
+        from swarm.io.plots import plot_links, plot_run
 
         series = run_metrics(run, s)
         starts = [0.0, *sorted({float(str(ev["t"])) for ev in run.events if ev["kind"] == "perturbation"})]
-        plot_run(
+        figures = plot_run(
             out,
             run.t,
             run.q,
@@ -109,10 +135,36 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             run.e,
             {"I": series["I"], "V": series["V"], "edges": edge_counts(run.adjacency)},
             starts,
+            fmt=args.figure_format,
+            dpi=args.dpi,
         )
+        figures += plot_links(out, run.t, run.adjacency, fmt=args.figure_format, dpi=args.dpi)
     print(table(summary))
-    print(f"  results written to {out}/ (trajectory.csv, summary.json, events.jsonl{', *.png' if args.plot else ''})")
+    drawn = f", {len(figures)} figures (*.{args.figure_format})" if figures else ""
+    print(f"  results written to {out}/ (trajectory.csv, summary.json, events.jsonl{drawn})")
+    if stream is not None:
+        stream(run, s, args.sim_mode)
     return 0
+
+
+def dashboard_streamer(args: argparse.Namespace) -> Callable[[Run, Scenario, str], None] | None:
+    """What `simulate --dashboard` / `--save-rrd FILE` does with the run: the live dashboard's view of
+    it in Rerun (swarm.io.replay.stream_simulation); None if neither was asked for."""
+    if not (args.dashboard or args.save_rrd):
+        return None
+    from swarm.io.replay import stream_simulation
+
+    save = Path(args.save_rrd) if args.save_rrd else None
+    if save is not None:
+        if save.suffix != ".rrd":
+            raise SwarmError(f"--save-rrd {save}: give a file name ending in .rrd")
+        save.parent.mkdir(parents=True, exist_ok=True)
+
+    def stream(run: Run, s: Scenario, mode: str) -> None:
+        stream_simulation(run, s, save=save, spawn=bool(args.dashboard), mode=mode)
+        print(f"  dashboard: {'recorded to ' + str(save) if save else 'sent to the Rerun viewer'}")
+
+    return stream
 
 
 def cmd_compare_modes(args: argparse.Namespace) -> int:
@@ -132,7 +184,7 @@ def cmd_compare_modes(args: argparse.Namespace) -> int:
 def cmd_compare_run(args: argparse.Namespace) -> int:
     from swarm.sim.validation import run_against_simulation
 
-    r = run_against_simulation(Path(args.run_dir), args.against)
+    r = run_against_simulation(check_run_dir(Path(args.run_dir)), args.against)
     print(
         f"{r['scenario']}: recorded run vs {r['against']} simulation over {r['t_end_s']:g} s ({r['samples']} samples)"
     )
@@ -146,12 +198,10 @@ def cmd_compare_run(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from swarm.io.report import report
 
-    run_dir = Path(args.run_dir)
-    for name in ("trajectory.csv", "summary.json", "scenario.json"):
-        if not (run_dir / name).exists():
-            raise SwarmError(f"{run_dir} is not a run directory: {name} is missing (see `swarm simulate --out`)")
-    out = report(run_dir)
-    print(f"swarm report: {out['report']} and {len(out['figures'])} figures in {run_dir}/")
+    run_dir = check_run_dir(Path(args.run_dir))
+    out = Path(args.out) if args.out else run_dir / REPORT_DIR
+    done = report(run_dir, out, fmt=args.figure_format, dpi=args.dpi)
+    print(f"swarm report: {done['report']} and {len(done['figures'])} figures (*.{args.figure_format}) in {out}/")
     return 0
 
 
@@ -173,37 +223,82 @@ def _period(text: str) -> float:
 
 
 def add_commands(sub: Any) -> None:
-    sp = sub.add_parser("scenarios", help="list the shipped scenarios")
+    sp = sub.add_parser("scenarios", help="list the shipped scenarios", description="List the shipped scenarios.")
     sp.set_defaults(func=cmd_scenarios)
 
-    sp = sub.add_parser("simulate", help="run a scenario in the centralised simulator")
+    sp = sub.add_parser(
+        "simulate",
+        help="run a scenario in the centralised simulator",
+        description="Run a scenario in the centralised simulator and write its results (trajectory.csv, "
+        "summary.json, events.jsonl, scenario.json) to --out.",
+    )
     sp.add_argument("scenario", help="a shipped scenario name (see `swarm scenarios`) or a TOML path")
-    sp.add_argument("--mode", dest="sim_mode", choices=("discrete", "continuous"), default="discrete")
+    sp.add_argument(
+        "--mode",
+        dest="sim_mode",
+        choices=("discrete", "continuous"),
+        default="discrete",
+        help="discrete: the laws held over each tick (ZOH), as the robots run them; continuous: the "
+        "closed loop integrated (DOP853, rtol 1e-12), the reference (default discrete)",
+    )
+    add_flags(sp, "n")
     add_flags(sp, "dt", dt="tick (discrete) or output grid (continuous) period [s] (default: the scenario's)")
     add_flags(sp, "duration", "graph", "law", "normaliser", "allow")
-    add_flags(sp, "out", out="results directory (default runs/latest)")
+    add_flags(sp, "out", out="results directory (default runs/<scenario>-<mode>, replaced by the next such run)")
     add_flags(sp, "force", force="write over a run already in --out")
-    sp.add_argument("--plot", action="store_true", help="also write thesis-style PNG figures")
+    sp.add_argument("--plot", action="store_true", help="also write thesis-style figures into --out")
+    add_figure_flags(sp, "--plot's figures")
+    sp.add_argument(
+        "--dashboard", action="store_true", help="then show the run in the Rerun viewer, as the live dashboard would"
+    )
+    sp.add_argument("--save-rrd", metavar="FILE.rrd", help="then write the run's dashboard recording to this file")
     sp.set_defaults(func=cmd_simulate)
 
-    sp = sub.add_parser("compare-modes", help="RMS position difference of discrete runs against continuous mode")
-    sp.add_argument("scenario")
-    sp.add_argument("--dts", type=_period, nargs="+", default=[0.004, 0.002, 0.001], help="periods [s]")
+    sp = sub.add_parser(
+        "compare-modes",
+        help="RMS position difference of discrete runs against continuous mode",
+        description="The position difference of discrete runs at several ticks against the continuous run.",
+    )
+    sp.add_argument("scenario", help="a shipped scenario name (see `swarm scenarios`) or a TOML path")
+    sp.add_argument(
+        "--dts", type=_period, nargs="+", default=[0.004, 0.002, 0.001], help="periods [s] (default 0.004 0.002 0.001)"
+    )
     add_flags(sp, "duration")
-    sp.add_argument("--json", help="also write the table as JSON here")
+    sp.add_argument("--json", metavar="FILE", help="also write the table as JSON here")
     sp.set_defaults(func=cmd_compare_modes)
 
-    sp = sub.add_parser("compare-run", help="a recorded run against the simulator on the same scenario")
-    sp.add_argument("run_dir")
-    sp.add_argument("--mode", dest="against", choices=("discrete", "continuous"), default="continuous")
-    sp.add_argument("--json", help="also write the figures as JSON here")
+    sp = sub.add_parser(
+        "compare-run",
+        help="a recorded run against the simulator on the same scenario",
+        description="Position difference of a recorded run against the simulator on its scenario.json.",
+    )
+    sp.add_argument("run_dir", metavar="RUN_DIR", help="a run's results directory (--out of simulate or launch)")
+    sp.add_argument(
+        "--mode",
+        dest="against",
+        choices=("discrete", "continuous"),
+        default="continuous",
+        help="the simulator mode to compare against (default continuous)",
+    )
+    sp.add_argument("--json", metavar="FILE", help="also write the figures as JSON here")
     sp.set_defaults(func=cmd_compare_run)
 
-    sp = sub.add_parser("report", help="thesis-style figures and a markdown summary of a recorded run")
-    sp.add_argument("run_dir")
+    sp = sub.add_parser(
+        "report",
+        help="thesis-style figures and a markdown summary of a recorded run",
+        description=f"Thesis-style figures and report.md of a recorded run, written to RUN_DIR/{REPORT_DIR}/ "
+        "(or --out): the run's own files and --plot's figures are left as they are.",
+    )
+    sp.add_argument("run_dir", metavar="RUN_DIR", help="a run's results directory (--out of simulate or launch)")
+    sp.add_argument("--out", metavar="DIR", help=f"where to write the report (default RUN_DIR/{REPORT_DIR})")
+    add_figure_flags(sp)
     sp.set_defaults(func=cmd_report)
 
-    sp = sub.add_parser("bench", help="run a benchmark; it prints its figures (and --json FILE writes them)")
+    sp = sub.add_parser(
+        "bench",
+        help="run a benchmark; it prints its figures (and --json FILE writes them)",
+        description="Run a benchmark (docs/benchmarks.md); `swarm bench NAME --help` lists its options.",
+    )
     sp.add_argument("name", help="one of: " + ", ".join(BENCHMARKS))
     sp.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options")
     sp.set_defaults(func=cmd_bench)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from swarm.core.registry import add_search_dir
 from swarm.exceptions import ScenarioError
 from swarm.scenario.demo import lattice_demo, switching_demo
 from swarm.scenario.model import FixedGraph, RangeGraph, Scenario
@@ -20,7 +21,7 @@ def _invalid(source: str, exc: ValidationError) -> ScenarioError:
     lines = [f"{source}: invalid scenario:"]
     for err in exc.errors():
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        lines.append(f"  {where}: {err['msg']}")
+        lines.append(f"  {where}: {str(err['msg']).removeprefix('Value error, ')}")  # a validator's own words
     return ScenarioError("\n".join(lines))
 
 
@@ -68,6 +69,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(f"no scenario named {name_or_path!r}; shipped scenarios: {known}; or give a path")
     if not path.exists():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist")
+    add_search_dir(path.parent)  # an import-path plug-in may live beside the scenario file
     if path.suffix == ".json":
         return parse_scenario_json(path.read_text(), str(path))
     return parse_scenario(path.read_text(), str(path))

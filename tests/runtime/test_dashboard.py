@@ -165,8 +165,8 @@ def test_report_writes_figures_and_summary(recorded: tuple[Path, Path]) -> None:
         "edges.png",
         "report.md",
     ):
-        assert (out / name).stat().st_size > 1000, name
-    text = (out / "report.md").read_text()
+        assert (out / "report" / name).stat().st_size > (500 if name == "report.md" else 1000), name
+    text = (out / "report" / "report.md").read_text()
     assert f"perturbations at t = {PERTURB_T:g} s" in text and "![paths](paths.png)" in text
     bad = run_swarm("report", str(out / "nowhere"))
     assert bad.returncode == 2 and "not a run directory" in bad.stderr

@@ -191,7 +191,7 @@ def test_kill_9_of_the_supervisor_then_a_new_one_adopts_the_formation(
             assert a.wait(20) == 0, (i, f.log(f"agent-{i}"))
         out, _ = report.communicate(timeout=120)
         assert report.returncode == 0, out
-        assert "stopped aborted" in (copy / "report.md").read_text()
+        assert "stopped aborted" in (copy / "report" / "report.md").read_text()
     finally:
         if listen is not None:
             listen.close()
