@@ -1,10 +1,19 @@
 import os
+import shutil
 import subprocess
+import tempfile
 from typing import Any, NoReturn
 
 import pytest
 import zenoh
 from hypothesis import HealthCheck, settings
+
+# One BLAS thread per test process, set before numpy loads (no import above loads it), and inherited
+# by the processes the process tests start: the suite already runs one test per core, and OpenBLAS's
+# extra threads only spin against it (on a loaded 2-core machine a 1000x1000 eigvalsh cost ~4 CPU-s
+# with two threads, 0.15 CPU-s with one). The laws' small arrays never reach OpenBLAS's threaded paths.
+for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas, "1")
 
 # Derandomized by default: the suite runs the same examples on every machine, so its time and
 # verdict do not depend on the draw (a random pure-coordination example once kept the continuous
@@ -44,3 +53,20 @@ def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: py
 
     monkeypatch.setattr(subprocess.Popen, "__init__", guarded_popen)
     monkeypatch.setattr(zenoh, "open", guarded_open)
+
+
+#: A directory of this test run, for tests/core/helpers.once_per_run (xdist's workers inherit it).
+SHARED_RUN_DIR = "TESTS_SHARED_RUN_DIR"
+_made: list[str] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not hasattr(config, "workerinput") and SHARED_RUN_DIR not in os.environ:  # before workers start
+        _made.append(tempfile.mkdtemp(prefix="swarm-tests-"))
+        os.environ[SHARED_RUN_DIR] = _made[0]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    for path in _made:
+        shutil.rmtree(path, ignore_errors=True)
+        os.environ.pop(SHARED_RUN_DIR, None)

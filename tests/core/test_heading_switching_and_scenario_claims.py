@@ -1,12 +1,12 @@
 """Issue 12, the core fixes found by an independent check: each with the test that would have caught it.
 
-(a) the reversible heading, (b) range-graph switches in continuous mode, (c) commanded and applied
-input maxima in the summary (thesis-4.3.3), (d) the scenario comments' edge counts.
+(a) the reversible heading, (b) range-graph switches in continuous mode, (d) the scenario comments'
+edge counts. (c), the commanded and applied input maxima in thesis-4.3.3's summary, is checked in
+test_thesis_scenarios.py, on the one thesis-4.3.3 run that file's other claims use.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import re
 import tomllib
@@ -20,9 +20,7 @@ from hypothesis import strategies as st
 from swarm.core.graph import edge_list
 from swarm.core.reference import Circle, ConstantShape, Sinusoid, centre_state, desired_states
 from swarm.core.reference import desired as desired_module
-from swarm.results import summarise
 from swarm.scenario import RangeGraph, list_scenarios, load_scenario
-from swarm.scenario.conditions import enforce
 from swarm.scenario.demo import switching_demo
 from swarm.sim import simulate
 from swarm.sim.events import integrate
@@ -191,52 +189,22 @@ def test_a_chattering_range_graph_is_refused_in_continuous_mode() -> None:
 
 
 def test_continuous_range_scenario_does_not_depend_on_the_output_dt() -> None:
-    """demo-switching with 7 robots, first 2.5 s (4 edges removed): dt = 10 ms against 0.1 ms.
+    """demo-switching with 7 robots, first 2.5 s (4 edges removed): dt = 10 ms against 1 ms.
 
     Measured: 5e-16 m with switches located as events. When the graph was re-evaluated at output
-    ticks only, dt = 10 ms was 0.26 mm off (here and over the whole 40 s) and 1 ms 0.043 mm.
+    ticks only, dt = 10 ms was 0.26 mm off (here and over the whole 40 s) and 1 ms 0.043 mm: the
+    two grids would then differ by ~0.2 mm, far above the 1e-8 m asserted.
     """
     s = switching_demo(7).replace(duration_s=2.5)
     coarse = simulate(s.replace(dt_s=0.01), "continuous")
-    fine = simulate(s.replace(dt_s=0.0001), "continuous")
-    diff = np.linalg.norm(coarse.q[..., :2] - fine.q[::100, :, :2], axis=-1)
+    fine = simulate(s.replace(dt_s=0.001), "continuous")
+    diff = np.linalg.norm(coarse.q[..., :2] - fine.q[::10, :, :2], axis=-1)
+    print(f"\ndemo-switching, continuous, dt = 10 ms against 1 ms: {diff.max():.1e} m")
     assert diff.max() < 1e-8
     switches = [(e["t"], e["kind"], e["agents"]) for e in coarse.events if e["t"] != 0]
     assert len(switches) == 4
     for a, b in zip(switches, [(e["t"], e["kind"], e["agents"]) for e in fine.events if e["t"] != 0], strict=True):
         assert a[1:] == b[1:] and abs(float(a[0]) - float(b[0])) < 1e-9  # type: ignore[arg-type]
-
-
-# (c) Commanded and applied input maxima ---------------------------------------------------------
-
-
-@functools.cache
-def summary_4_3_3() -> dict:  # type: ignore[type-arg]
-    s = load_scenario("thesis-4.3.3")
-    run = simulate(s)
-    return {"summary": summarise(run, s, "discrete", enforce(s)), "run": run}
-
-
-def test_4_3_3_summary_reports_commanded_and_applied_maxima() -> None:
-    """The law commands |omega| = 2.21 > omega_bar = 2; the plant applies at most 2. Both are reported."""
-    got = summary_4_3_3()
-    sat, m, run = got["summary"]["saturation"], got["summary"]["metrics"], got["run"]
-    assert sat["max_abs_omega_applied"] <= sat["omega_bar"] == 2.0
-    assert sat["max_abs_v_applied"] <= sat["v_bar"]
-    assert m["max_abs_omega_applied_rad_s"] <= 2.0 and m["max_abs_v_applied_m_s"] <= 2.0
-    assert sat["max_abs_omega_commanded"] > 2.2 and sat["max_abs_omega_commanded"] == m["max_abs_omega_rad_s"]
-    assert sat["max_abs_omega_applied"] == pytest.approx(np.abs(run.omega_applied).max())
-    assert sat["max_abs_omega_reached"] == sat["max_abs_omega_commanded"]  # schema-1 name
-
-
-def test_4_3_3_scenario_and_results_say_what_the_summary_says() -> None:
-    sat = summary_4_3_3()["summary"]["saturation"]
-    commanded = f"{sat['max_abs_omega_commanded']:.2f}"
-    comment = (SCENARIOS / "thesis-4.3.3.toml").read_text()
-    assert f"commands |omega| up to {commanded} > 2" in comment and "applied |omega| stays <= 2" in comment
-    results = (Path(__file__).parents[2] / "docs" / "results.md").read_text()
-    assert f"`saturation.max_abs_omega_commanded` {commanded}" in results
-    assert "`saturation.max_abs_omega_applied` 2)" in results
 
 
 # (d) Edge counts in the scenarios' comments -----------------------------------------------------

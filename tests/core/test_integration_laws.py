@@ -20,8 +20,10 @@ from swarm.results import summarise
 from swarm.scenario import Scenario, load_scenario, parse_scenario
 from swarm.scenario.conditions import check, enforce
 from swarm.scenario.plants import CarLikePlant, DynamicUnicyclePlant, robot_plants
-from swarm.sim import simulate, simulate_continuous, simulate_discrete
+from swarm.sim import simulate_continuous, simulate_discrete
 from swarm.sim.boundary import neighbours_at
+
+from .helpers import coarser_reference, once_per_run, shipped_run
 
 NEW_LAWS = {
     "thesis-6.2": "cascade-kinematic",
@@ -53,18 +55,18 @@ def gentle(s: Scenario, offset_m: float = 0.03, **changes: object) -> Scenario:
     return s.replace(robots=rows, **changes)
 
 
-@functools.cache
-def run_of(name: str, mode: str = "discrete", duration_s: float | None = None) -> Run:
-    s = load_scenario(name)
-    enforce(s)
-    return simulate(s if duration_s is None else s.replace(duration_s=duration_s), mode)  # type: ignore[arg-type]
+def run_of(name: str) -> Run:
+    """The shipped scenario's discrete run (its conditions hold)."""
+    enforce(load_scenario(name))
+    return shipped_run(name)
 
 
 # --- every new law from a scenario, in both simulators -------------------------------------------------
 
 
 @pytest.mark.parametrize("name", sorted(NEW_LAWS))
-def test_each_new_law_runs_from_its_scenario_in_both_simulators(name: str) -> None:
+def test_each_new_law_runs_from_its_scenario_in_both_simulators(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    coarser_reference(monkeypatch)  # the gap is of first order in dt: 1e-5 m and up
     s = load_scenario(name)
     assert s.law.name == NEW_LAWS[name] and enforce(s) == []
     short = gentle(s, duration_s=2.0, perturbations=[])
@@ -92,9 +94,12 @@ def test_each_new_law_runs_from_its_scenario_in_both_simulators(name: str) -> No
     ("name", "dt0", "duration_s"),
     [("thesis-6.2", 0.04, 4.0), ("thesis-6.2-dynamic", 0.02, 4.0), ("thesis-6.2-carlike", 0.02, 1.5)],
 )
-def test_discrete_approaches_continuous_as_dt_shrinks(name: str, dt0: float, duration_s: float) -> None:
+def test_discrete_approaches_continuous_as_dt_shrinks(
+    name: str, dt0: float, duration_s: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The zero-order-hold loop converges to the continuous one at first order in dt (every dt a
     divisor of the coarsest; continuous sampled on the coarsest grid)."""
+    coarser_reference(monkeypatch)
     s = gentle(load_scenario(name), 0.05, duration_s=duration_s, perturbations=[])
     reference = simulate_continuous(s.replace(dt_s=dt0))
     gaps = []
@@ -229,11 +234,16 @@ def test_mixed_formation_w_does_not_increase_in_continuous_time() -> None:
 
 @functools.cache
 def crossing(filtered: bool) -> tuple[Scenario, Run]:
-    s = load_scenario("thesis-6.4-crossing")
+    """thesis-6.4-crossing's first 30 s of 40 (dt 1 ms, the filter's QP at every tick): the bare
+    formation's closest approach is at 9.5 s; at 30 s max ||e|| is 1.5 cm with the filter (0.70 m
+    after the throw) and 6.5 mm without, both well inside the bounds asserted below."""
+    s = load_scenario("thesis-6.4-crossing").replace(duration_s=30.0)
     if not filtered:
         s = s.replace(safety=None)
     enforce(s)
-    return s, simulate_discrete(s)
+    if filtered:  # (one test)
+        return s, simulate_discrete(s)
+    return s, once_per_run("crossing-bare", lambda: simulate_discrete(s))  # (two tests)
 
 
 def test_without_the_filter_the_crossing_robots_come_closer_than_d_s() -> None:

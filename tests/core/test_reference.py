@@ -69,8 +69,11 @@ CASES = [(t, s) for t in TRAJECTORIES for s in SHAPES if t != "piecewise"] + [("
 
 @pytest.mark.parametrize("traj,shape", CASES)
 def test_feedforward_keeps_robots_on_their_desired_states(traj: str, shape: str) -> None:
-    """Every feedback gain zero, robots started on q^d(0): they stay on it (continuous mode)."""
-    s = feedforward_only(TRAJECTORIES[traj], SHAPES.get(shape, LATERAL), dt=0.01, duration=60.0)
+    """Every feedback gain zero, robots started on q^d(0): they stay on it (continuous mode). 32 s
+    hold a whole period of every sinusoid here (the slowest, the shape's 0.2 rad/s: 31.4 s) and the
+    whole piecewise loop (30.5 s: every segment and breakpoint); a wrong feedforward term drifts
+    from the first second on, at its own size, far above 1e-9 m."""
+    s = feedforward_only(TRAJECTORIES[traj], SHAPES.get(shape, LATERAL), dt=0.01, duration=32.0)
     run = simulate(s, "continuous")
     assert np.max(np.linalg.norm(run.e, axis=-1)) < 1e-9
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +15,9 @@ from swarm.scenario import list_scenarios, load_scenario
 from swarm.scenario.conditions import enforce
 from swarm.sim import Run, simulate
 
-from .helpers import scenario
+from .helpers import coarser_reference, scenario, shipped_run
 
+SCENARIOS = Path(__file__).parents[2] / "swarm" / "scenario" / "scenarios"
 EXPECTED = {
     "thesis-4.3.1",
     "thesis-4.3.1-disconnected",
@@ -29,11 +31,9 @@ EXPECTED = {
 }
 
 
-@functools.cache
 def run_of(name: str) -> Run:
-    s = load_scenario(name)
-    enforce(s)
-    return simulate(s)
+    enforce(load_scenario(name))
+    return shipped_run(name)
 
 
 def test_all_thesis_scenarios_ship_and_validate() -> None:
@@ -141,12 +141,47 @@ def test_pure_coordination_consensus_only_within_components() -> None:
     assert np.linalg.norm(e[0] - e[2]) > 0.1
 
 
-def test_discrete_converges_to_continuous_as_dt_shrinks() -> None:
-    """RMS position difference over the first 10 s of thesis-4.3.1 at dt = 4, 2, 1 ms."""
+def test_discrete_converges_to_continuous_as_dt_shrinks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """RMS position difference over the first 3 s of thesis-4.3.1 (its transient, where the modes
+    differ most) at dt = 4, 2, 1 ms: about 0.24, 0.11, 0.056 m (ratios 0.48, 0.49)."""
     from swarm.sim.validation import mode_difference
 
-    s = load_scenario("thesis-4.3.1").replace(duration_s=10.0)
+    coarser_reference(monkeypatch)  # the gaps are centimetres
+    s = load_scenario("thesis-4.3.1").replace(duration_s=3.0)
     rows = mode_difference(s, [0.004, 0.002, 0.001])
     rms = [r["rms_m"] for r in rows]
+    print(f"\nthesis-4.3.1, first 3 s: RMS discrete - continuous at dt = 4, 2, 1 ms: {rms}")
     assert rms[0] > rms[1] > rms[2]
     assert rms[2] < 0.6 * rms[1]  # about first order in dt
+
+
+# Commanded and applied input maxima (issue 12's fix (c); test_heading_switching_and_scenario_claims.py)
+
+
+@functools.cache
+def summary_4_3_3() -> dict:  # type: ignore[type-arg]
+    s = load_scenario("thesis-4.3.3")
+    run = shipped_run("thesis-4.3.3")
+    return {"summary": summarise(run, s, "discrete", enforce(s)), "run": run}
+
+
+def test_4_3_3_summary_reports_commanded_and_applied_maxima() -> None:
+    """The law commands |omega| = 2.21 > omega_bar = 2; the plant applies at most 2. Both are reported."""
+    got = summary_4_3_3()
+    sat, m, run = got["summary"]["saturation"], got["summary"]["metrics"], got["run"]
+    assert sat["max_abs_omega_applied"] <= sat["omega_bar"] == 2.0
+    assert sat["max_abs_v_applied"] <= sat["v_bar"]
+    assert m["max_abs_omega_applied_rad_s"] <= 2.0 and m["max_abs_v_applied_m_s"] <= 2.0
+    assert sat["max_abs_omega_commanded"] > 2.2 and sat["max_abs_omega_commanded"] == m["max_abs_omega_rad_s"]
+    assert sat["max_abs_omega_applied"] == pytest.approx(np.abs(run.omega_applied).max())
+    assert sat["max_abs_omega_reached"] == sat["max_abs_omega_commanded"]  # schema-1 name
+
+
+def test_4_3_3_scenario_and_results_say_what_the_summary_says() -> None:
+    sat = summary_4_3_3()["summary"]["saturation"]
+    commanded = f"{sat['max_abs_omega_commanded']:.2f}"
+    comment = (SCENARIOS / "thesis-4.3.3.toml").read_text()
+    assert f"commands |omega| up to {commanded} > 2" in comment and "applied |omega| stays <= 2" in comment
+    results = (Path(__file__).parents[2] / "docs" / "results.md").read_text()
+    assert f"`saturation.max_abs_omega_commanded` {commanded}" in results
+    assert "`saturation.max_abs_omega_applied` 2)" in results

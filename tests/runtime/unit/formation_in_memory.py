@@ -43,7 +43,13 @@ async def _run(
                 for bus, ids in zip(sessions, hosts, strict=True)
             ]
             extra = [attack(attacker, sup)] if attack is not None else []
-            results = await asyncio.gather(sup.run(), *runs, *extra)
+            tasks = [asyncio.ensure_future(c) for c in (sup.run(), *runs, *extra)]
+            try:
+                results = await asyncio.gather(*tasks)
+            finally:  # one that raised leaves the others waiting: end them here, on this loop
+                for task in tasks:
+                    task.cancel()
+                await asyncio.gather(*tasks, return_exceptions=True)
         finally:
             for s in sessions:
                 s.close()
@@ -60,8 +66,12 @@ def run_in_memory(
     clock: VirtualClock | None = None,
 ) -> tuple[dict[str, Any], list[AgentNode]]:
     """Run the formation (one node per robot unless `hosts` groups them) to its end; with `clock`,
-    the supervisor and every node on that one VirtualClock, whose loop jumps over idle time."""
+    the supervisor and every node on that one VirtualClock, whose loop jumps over idle time. A
+    realtime run always has one (a fresh one unless given): it then takes the same course on an idle
+    machine and on a loaded one, and no wall time."""
     hosts = hosts or [[i] for i in range(1, scenario.size + 1)]
+    if clock is None and mode == "realtime":
+        clock = VirtualClock()
     opts = options or AgentOptions(reference_timeout_s=5.0)
     main = asyncio.wait_for(_run(scenario, out, mode, hosts, attack, opts, clock), 120)
     return asyncio.run(main) if clock is None else clock.run(main)

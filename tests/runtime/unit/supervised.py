@@ -1,14 +1,20 @@
-"""Scripted agents, a watcher and a supervisor over the in-memory bus, for the supervisor's tests."""
+"""Scripted agents, a watcher and a supervisor over the in-memory bus, for the supervisor's tests.
+
+Every test runs on one VirtualClock (`run`): the loop's time jumps to the next timer whenever every
+task waits, so a timeout (`until`'s 2 s, `run`'s 5 s, the supervisor's own) is virtual time, the
+same on an idle machine and on one with two busy loops beside it.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import contextvars
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any, TypeVar
 
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Query, Sample
-from swarm.runtime.clock import LocalClock, RealClock
+from swarm.runtime.clock import LocalClock, RealClock, VirtualClock
 from swarm.runtime.protocol.keys import Keys
 from swarm.runtime.protocol.messages import (
     AgentState,
@@ -28,6 +34,9 @@ from swarm.scenario import Scenario, load_scenario
 
 T = TypeVar("T")
 DT = 0.002
+
+#: The VirtualClock whose loop `run` is running (a Setup made there gives it to its supervisor).
+_LOOP_CLOCK: contextvars.ContextVar[VirtualClock] = contextvars.ContextVar("loop_clock")
 
 
 def small(**changes: Any) -> Scenario:
@@ -125,7 +134,7 @@ class Watcher:
 
 
 async def until(condition: Callable[[], bool], timeout_s: float = 2.0) -> None:
-    """Let the loop run until condition holds."""
+    """Let the loop run until condition holds (polled every ms of the loop's time)."""
     for _ in range(int(timeout_s / 0.001)):
         if condition():
             return
@@ -144,13 +153,20 @@ async def settle(rounds: int = 20) -> None:
 
 
 def run(main: Callable[[], Coroutine[Any, Any, T]]) -> T:
-    return asyncio.run(asyncio.wait_for(main(), 5.0))
+    """main() to its end, within 5 s, on a fresh VirtualClock's loop."""
+    clock = VirtualClock()
+    token = _LOOP_CLOCK.set(clock)
+    try:
+        return clock.run(asyncio.wait_for(main(), 5.0))
+    finally:
+        _LOOP_CLOCK.reset(token)
 
 
 class ReadClock(RealClock):
     """A LocalClock that reads its time from `now` (mission time 20x the loop's, say) while its
     waits last what they ask in the event loop's own seconds: the supervisor then looks at a fast
-    clock less often in that clock's time, and a scripted second goes by in 50 ms."""
+    clock less often in that clock's time, and a scripted second goes by in 50 ms of the loop's
+    (virtual) time."""
 
     def __init__(self, now: Callable[[], float]) -> None:
         self._now = now
@@ -162,7 +178,8 @@ class ReadClock(RealClock):
 class Setup:
     """A supervisor on its own session, three scripted agents, a watcher. Lockstep grants one tick
     per Tick unless window_ticks says otherwise (the tests script agents tick by tick). kw: the
-    SupervisorOptions; monotonic: the supervisor's time read from this function (a ReadClock)."""
+    SupervisorOptions; monotonic: the supervisor's time read from this function (a ReadClock);
+    without it, the VirtualClock of `run` (a RealClock outside it)."""
 
     def __init__(
         self,
@@ -178,7 +195,7 @@ class Setup:
         self.keys = Keys(scenario.formation)
         self.watch = Watcher(self.net, self.keys)
         self.bus: MemoryBus = self.net.session()
-        clock: LocalClock = ReadClock(monotonic) if monotonic is not None else RealClock()
+        clock: LocalClock = ReadClock(monotonic) if monotonic is not None else _LOOP_CLOCK.get(RealClock())
         options = SupervisorOptions(**{"window_ticks": 1, "clock": clock, **kw})
         self.sup = Supervisor(scenario, mode, self.bus, tmp_path, options)
         self.agents = {i: FakeAgent(self.net, self.keys, i, auto=auto) for i in range(1, 4)}

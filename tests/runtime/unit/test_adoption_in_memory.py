@@ -6,13 +6,13 @@ exit, and `recover` says the run was aborted because the supervisor died.
 A supervisor "killed" here runs none of its exit path (no Control(stop), no "stopped" event, no
 results, nothing buffered since its last flush reaches the disk) and its session closes, so its
 liveliness token disappears: what kill -9 does to a supervisor process (tests/runtime/
-test_supervisor_kill_9.py does that over Zenoh).
+test_supervisor_kill_9.py does that over Zenoh). Everything runs on one VirtualClock: the grace
+periods and timeouts are the same on a loaded machine as on an idle one.
 """
 
 from __future__ import annotations
 
 import asyncio
-import time
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from swarm.results import read_trajectory_csv
 from swarm.runtime.bus import MemoryBus, MemoryNetwork, Sample
+from swarm.runtime.clock import VirtualClock
 from swarm.runtime.node.agent import AgentNode, AgentOptions, run_agents
 from swarm.runtime.protocol.cadence import LOG_REALTIME_S
 from swarm.runtime.protocol.keys import Keys
@@ -40,8 +41,8 @@ SLACK_S = 0.2  # how late a flush may be on a loaded machine
 class Listener:
     """Every agent state and event of the formation, with the local time each arrived."""
 
-    def __init__(self, net: MemoryNetwork, keys: Keys) -> None:
-        self.bus = net.session()
+    def __init__(self, net: MemoryNetwork, keys: Keys, clock: VirtualClock) -> None:
+        self.bus, self.clock = net.session(), clock
         self.states: list[tuple[float, AgentState]] = []
         self.events: list[Event] = []
         self._state, self._event = Decoder(AgentState), Decoder(Event)
@@ -49,7 +50,7 @@ class Listener:
         self.bus.subscribe(keys.events, lambda s: self.events.append(self._event.decode(s.payload)))
 
     def _on_state(self, s: Sample) -> None:
-        self.states.append((time.monotonic(), self._state.decode(s.payload)))
+        self.states.append((self.clock.now(), self._state.decode(s.payload)))
 
     def of(self, kind: str) -> list[Event]:
         return [e for e in self.events if e.kind == kind]
@@ -77,30 +78,32 @@ def kill(sup: Supervisor, bus: MemoryBus, task: asyncio.Future[Any]) -> None:
     task.cancel()
 
 
-async def until(condition: Any, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
+async def until(condition: Any, timeout_s: float, clock: VirtualClock) -> None:
+    deadline = clock.now() + timeout_s
     while not condition():
-        assert time.monotonic() < deadline, "condition not reached"
+        assert clock.now() < deadline, "condition not reached"
         await asyncio.sleep(0.01)
 
 
 async def first_run(
-    tmp_path: Path, options: AgentOptions
+    tmp_path: Path, options: AgentOptions, clock: VirtualClock
 ) -> tuple[MemoryNetwork, Listener, list[asyncio.Future[AgentNode]], float]:
     """A realtime run of SCENARIO over a fresh network whose supervisor dies at KILL_AT_S; returns
     the network, a listener, the agents' tasks and the local time of the kill."""
     net = MemoryNetwork()
     keys = Keys(SCENARIO.formation)
-    listener = Listener(net, keys)
+    listener = Listener(net, keys, clock)
     bus = net.session()
-    sup = Supervisor(SCENARIO, "realtime", bus, tmp_path, SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S))
+    sup_options = SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S, clock=clock)
+    sup = Supervisor(SCENARIO, "realtime", bus, tmp_path, sup_options)
     task = asyncio.ensure_future(sup.run())
     agents: list[asyncio.Future[AgentNode]] = [
-        asyncio.ensure_future(run_agents(net.session(), SCENARIO.formation, [i], options)) for i in range(1, N + 1)
+        asyncio.ensure_future(run_agents(net.session(), SCENARIO.formation, [i], options, clock=clock))
+        for i in range(1, N + 1)
     ]
-    await until(lambda: sup.t0 is not None and sup.mission_time() >= KILL_AT_S, 15.0)
+    await until(lambda: sup.t0 is not None and sup.mission_time() >= KILL_AT_S, 15.0, clock)
     kill(sup, bus, task)
-    killed_at = time.monotonic()
+    killed_at = clock.now()
     try:
         await task
     except asyncio.CancelledError:
@@ -123,19 +126,20 @@ def clean_final_errors() -> np.ndarray:
 
 def test_a_new_supervisor_adopts_the_formation_of_one_that_died(tmp_path: Path) -> None:
     options = AgentOptions(reference_timeout_s=10.0)  # grace 5 s: the new supervisor comes well before
+    clock = VirtualClock()
 
     async def main() -> tuple[dict[str, Any], Listener, list[AgentNode]]:
-        net, listener, agents, killed_at = await first_run(tmp_path, options)
+        net, listener, agents, killed_at = await first_run(tmp_path, options, clock)
         await asyncio.sleep(0.2)  # no supervisor for a while: the agents carry on
         carried = listener.after(killed_at)
-        sup_options = SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S)
+        sup_options = SupervisorOptions(join_timeout_s=10.0, flush_s=FLUSH_S, clock=clock)
         sup2 = Supervisor(SCENARIO, "realtime", net.session(), tmp_path, sup_options)
         summary = await asyncio.wait_for(sup2.run(), 15.0)
         nodes = await asyncio.wait_for(asyncio.gather(*agents), 5.0)
         assert {s.agent for s in carried} == set(range(1, N + 1)) and all(s.v != 0.0 for s in carried), carried[-4:]
         return summary, listener, nodes
 
-    summary, listener, nodes = asyncio.run(main())
+    summary, listener, nodes = clock.run(main())
     rt = summary["runtime"]
     assert rt["stopped"] == "completed", rt
     assert rt["segments"] == 2 and rt["lost"] == [] and rt["dropped_by_supervisor"] == {}
@@ -165,13 +169,14 @@ def test_a_new_supervisor_adopts_the_formation_of_one_that_died(tmp_path: Path) 
 
 def test_without_a_supervisor_the_agents_halt_then_exit_and_recover_says_it_died(tmp_path: Path) -> None:
     options = AgentOptions(reference_timeout_s=10.0, supervisor_grace_s=0.5, orphan_timeout_s=1.0)
+    clock = VirtualClock()
 
     async def main() -> tuple[Listener, list[AgentNode], float, float]:
-        _, listener, agents, killed_at = await first_run(tmp_path, options)
+        _, listener, agents, killed_at = await first_run(tmp_path, options, clock)
         nodes = await asyncio.wait_for(asyncio.gather(*agents), 5.0)  # they exit by themselves
-        return listener, nodes, killed_at, time.monotonic()
+        return listener, nodes, killed_at, clock.now()
 
-    listener, nodes, killed_at, exited_at = asyncio.run(main())
+    listener, nodes, killed_at, exited_at = clock.run(main())
     assert 1.4 <= exited_at - killed_at < 4.0, exited_at - killed_at  # grace 0.5 s + orphan timeout 1 s
     assert all(node.halted and node.stop.is_set() for node in nodes)
     halted = listener.of("robots-halted")

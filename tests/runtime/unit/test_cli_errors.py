@@ -233,10 +233,13 @@ def test_launch_refuses_before_starting_anything_unless_forced(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, launched: list[Plan]
 ) -> None:
     out = tmp_path / "big"
-    err = one_line(capsys, ["launch", "-n", "1000", "--allow", "all", "--quiet", "--out", str(out)])
-    assert "1000 robot processes need about" in err and "--hosts 2" in err and "or --force" in err, err
+    # A 1-s mission: the memory the robot processes need does not depend on it, and the conditions
+    # --force still checks sample 1000 references over 1 s, not over the demo's 40 s.
+    argv = ["launch", "-n", "1000", "--duration", "1", "--allow", "all", "--quiet", "--out", str(out)]
+    err = one_line(capsys, argv)
+    assert "1000 robot processes need about 66.4 GiB" in err and "--hosts 2" in err and "or --force" in err, err
     assert not out.exists() and launched == []
-    assert main(["launch", "-n", "1000", "--allow", "all", "--quiet", "--out", str(out), "--force"]) == 0
+    assert main([*argv, "--force"]) == 0
     assert len(launched) == 1 and launched[0].scenario.size == 1000
 
 

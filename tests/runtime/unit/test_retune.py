@@ -64,6 +64,7 @@ def test_retune_changes_the_reference_of_a_running_formation(tmp_path: Path) -> 
     assert RETUNE_AFTER_S - 0.1 < t_change < RETUNE_AFTER_S + 0.5, t_change
     jump = err[(cols["t"] > t_change) & (cols["t"] < t_change + 1.0)].max()
     end = err[cols["t"] >= cols["t"].max() - 0.5].max()
+    print(f"\nretune: max |e| {jump:.3f} m in the second after the change, {end:.3f} m in the last 0.5 s")
     assert jump > 0.3 and end < 0.4 * jump, (jump, end)
     late = cols["t"] > t_change + 0.2
     ref = retuned.reference

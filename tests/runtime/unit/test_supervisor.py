@@ -172,7 +172,7 @@ def test_lifecycle_events_in_order(tmp_path: Path) -> None:
 
 def test_drops_are_counted_and_reported(tmp_path: Path) -> None:
     async def main() -> None:
-        s = Setup(tmp_path, small())
+        s = Setup(tmp_path, small(), auto=False)
         task = await s.start()
         s.join_all()
         # Lockstep: the supervisor records the agents' logs (their state keys are the agents' business).
@@ -182,8 +182,13 @@ def test_drops_are_counted_and_reported(tmp_path: Path) -> None:
         s.bus.put(s.keys.log(2), encode(StateLog(agent=2, states=[encode(_state_of(1))])))  # 1's state in 2's log
         s.bus.put(s.keys.log(2), encode(StateLog(agent=2, states=[b""] * (MAX_LOG_STATES + 1))))
         s.bus.put(s.keys.state(2), b"garbage")  # not listened to in lockstep
-        await until(lambda: bool(s.agents[2].ticks))
-        s.agents[2].state(0, dropped={"malformed": 2})
+        for k in range(s.sup.mission.steps + 2):  # agent 2 reports its own drops with its tick-0 state
+            await until(has_length(s.agents[2].ticks, k + 1))
+            for a in s.agents.values():
+                if (a.id, k) == (2, 0):
+                    a.state(k, dropped={"malformed": 2})
+                else:
+                    a.state(k)
         summary = await task
         assert summary["runtime"]["dropped_by_supervisor"] == {"malformed": 2, "unknown_sender": 2, "oversized": 1}
         dropped = [e for e in s.watch.events if e.kind == "messages-dropped"]
