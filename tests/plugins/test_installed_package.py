@@ -1,8 +1,8 @@
 """A law and a plant written from docs/api.md alone (its Plug-ins section's modules and entry
-points, taken from the page as they stand) in a package of their own, installed with pip (into a target folder put on
-PYTHONPATH) and found through their entry points (swarm.laws, swarm.plants): a scenario that names
-them by entry-point name runs in the simulator and in lockstep with one process per robot, and
-lockstep equals the discrete simulation to 1e-9 m.
+points, taken from the page as they stand) in a package of their own, installed with pip (into a
+target folder put on PYTHONPATH) and found through their entry points (swarm.laws, swarm.plants): a scenario that names
+them by entry-point name runs in the simulator (discrete and continuous), in lockstep with one
+process per robot and in two hosts (both equal to the discrete simulation to 1e-9 m) and in realtime.
 
 The package is a wheel made here (a zip of the modules and their .dist-info, entry_points.txt as
 a pyproject's [project.entry-points] tables produce it), so that pip installs it offline without
@@ -123,7 +123,7 @@ def run(cmd: list[str], env: dict[str, str], cwd: Path, timeout: float) -> subpr
 
 
 @pytest.mark.process
-def test_a_pip_installed_package_is_found_by_its_entry_points_in_the_simulator_and_in_lockstep(
+def test_a_pip_installed_package_is_found_by_its_entry_points_in_every_mode(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     modules, entry_points = from_the_doc()
@@ -142,17 +142,28 @@ def test_a_pip_installed_package_is_found_by_its_entry_points_in_the_simulator_a
     env = {k: v for k, v in os.environ.items() if not k.upper().startswith("SWARM_")}
     env["PYTHONPATH"] = os.pathsep.join([str(target), str(Path(swarm.__file__).parents[1])])
     cli = [sys.executable, "-m", "swarm.cli"]
-    sim = run([*cli, "simulate", "s.toml", "--out", "sim"], env, elsewhere, 300)
-    assert sim.returncode == 0, sim.stderr
-    lock = run([*cli, "launch", "s.toml", "--mode", "lockstep", "--out", "lockstep", "--quiet"], env, elsewhere, 600)
-    assert lock.returncode == 0, lock.stdout + lock.stderr
+    runs = {  # every mode: the simulator (both), lockstep one process per robot and in two hosts, realtime
+        "sim": ["simulate", "s.toml"],
+        "continuous": ["simulate", "s.toml", "--mode", "continuous"],
+        "lockstep": ["launch", "s.toml", "--mode", "lockstep", "--quiet"],
+        "hosts": ["launch", "s.toml", "--mode", "lockstep", "--hosts", "2", "--quiet"],
+        "realtime": ["launch", "s.toml", "--mode", "realtime", "--quiet"],
+    }
+    for out, args in runs.items():
+        done = run([*cli, *args, "--out", out], env, elsewhere, 600)
+        assert done.returncode == 0, (out, done.stdout[-2000:] + done.stderr[-2000:])
+        summary = json.loads((elsewhere / out / "summary.json").read_text())
+        assert summary["law"] == "consensus" and summary["plant"] == "lagged-unicycle", out
+        if out not in ("sim", "continuous"):
+            assert summary["runtime"]["stopped"] == "completed", (out, summary["runtime"])
 
-    summary = json.loads((elsewhere / "lockstep" / "summary.json").read_text())
-    assert summary["law"] == "consensus" and summary["plant"] == "lagged-unicycle"
-    assert summary["runtime"]["stopped"] == "completed", summary["runtime"]
     monkeypatch.syspath_prepend(str(target))  # reading the runs back validates their scenario: the plug-ins too
-    a, b = swarm.load_run(elsewhere / "sim"), swarm.load_run(elsewhere / "lockstep")
-    assert a.q.shape == b.q.shape == (201, 3, 3)
-    assert float(np.max(np.abs(a.q[..., :2] - b.q[..., :2]))) <= 1e-9
-    e = np.linalg.norm(a.e, axis=-1).max(axis=1)
-    assert e[-1] < 0.7 * e[0], e[[0, -1]]  # the installed law drives the installed plant
+    got = {out: swarm.load_run(elsewhere / out) for out in runs}
+    a = got["sim"]
+    assert a.q.shape == (201, 3, 3)
+    for out in ("lockstep", "hosts"):
+        assert float(np.max(np.abs(a.q[..., :2] - got[out].q[..., :2]))) <= 1e-9, out
+    assert float(np.max(np.abs(a.q[..., :2] - got["continuous"].q[..., :2]))) < 0.01  # zero-order hold vs exact
+    for out in ("sim", "continuous", "realtime"):
+        e = np.linalg.norm(got[out].e, axis=-1).max(axis=1)
+        assert e[-1] < 0.7 * e[0], (out, e[[0, -1]])  # the installed law drives the installed plant
