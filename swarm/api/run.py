@@ -147,14 +147,14 @@ class Run:
     def plot(self, kind: str = "paths") -> Figure:
         """One of the thesis-style figures, as a matplotlib Figure: paths, tracking_errors,
         coordination_errors, index_I, lyapunov_V, edges (the files of `swarm simulate --plot`)."""
-        from swarm.api.figures import figure
         from swarm.core.metrics import phase_starts
+        from swarm.io.figures import figure
 
         return figure(kind, self.t, self.q, self.p_d, self.e, self.series, phase_starts(self.events))
 
     def plot_all(self) -> dict[str, Figure]:
         """Every figure, by kind."""
-        from swarm.api.figures import KINDS
+        from swarm.io.figures import KINDS
 
         return {kind: self.plot(kind) for kind in KINDS}
 

@@ -1,5 +1,5 @@
-"""A run's thesis-style figures as matplotlib Figure objects: the figures `swarm simulate --plot`
-writes (swarm/io/plots.py's plot_run), drawn the same way but returned, not saved.
+"""A run's thesis-style figures as matplotlib Figure objects: what `Run.plot` returns
+(swarm/api/run.py) and what swarm/io/plots.py's plot_run saves (`swarm simulate --plot`).
 
 Figures are made with matplotlib.figure.Figure, not pyplot: no backend is chosen or changed (a
 notebook keeps its own), and nothing is kept by pyplot once the caller drops them.
