@@ -10,6 +10,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+# The recorder finds components and the closest pair every metrics period with scipy, which
+# swarm.core imports only where it is used (robot processes never load it): loaded here, as the
+# supervisor starts, its memory is taken before the mission, not in the middle of it.
+import scipy.sparse.csgraph
+import scipy.spatial  # noqa: F401
+
 from swarm.core.gains import FormationGains
 from swarm.core.graph import component_count
 from swarm.core.laws import LawConfig
