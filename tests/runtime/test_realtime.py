@@ -121,6 +121,10 @@ def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Pat
         )
         assert p.returncode == 0, p.stdout + p.stderr
         assert "agent 4 displaced by (0.5, 0) m" in p.stdout
+        # A second agent with a running id is refused with a clear message (started now, while the
+        # formation has most of its mission ahead: one that comes up after the end waits for a
+        # supervisor instead; judged below).
+        dup = f.start_agent(2, name="duplicate-2")
 
         # Garbage, truncated, wrong-version, NaN and unknown-sender messages from another process.
         g = subprocess.run(
@@ -158,8 +162,6 @@ def test_faults_bad_input_and_perturbations_on_a_running_formation(tmp_path: Pat
         # farther it has to catch up before the end).
         f.start_agent(3, "--pose", ",".join(f"{v:.6f}" for v in last_pose), name="agent-3-again")
 
-        # A second agent with a running id is refused with a clear message.
-        dup = f.start_agent(2, name="duplicate-2")
         assert dup.wait(30) == 3
         assert "agent 2 is already running" in f.log("duplicate-2")
 
